@@ -115,6 +115,25 @@ def test_cuda_matches_cpu():
     np.testing.assert_allclose(gpu, cpu, atol=1e-4)
 
 
+@pytest.mark.cuda
+@pytest.mark.parametrize("lanes", [None, 32, 96])
+def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes):
+    # 40 vertices: 32 lanes loop twice over a strand, 96 leave lanes idle; every phase's barrier matters.
+    from hairbot.sim.demo import demo_stroke
+    from hairbot.sim.rollout import run_stroke
+
+    hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    finals = []
+    for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):
+        solver = HairSolver(hair, config(), device=device, lanes_per_strand=lanes_per_strand)
+        report = run_stroke(solver, demo_stroke(solver.head), 40)
+        assert report.max_tool_force_n > 0.0  # the comb met the hair
+        finals.append(solver.positions())
+    moved = np.abs(finals[0] - hair).max()
+    assert moved > 5e-3
+    np.testing.assert_allclose(finals[1], finals[0], atol=2e-4 * max(1.0, moved / 0.01))
+
+
 def test_pose_conversion_round_trips_including_half_turns():
     from scipy.spatial.transform import Rotation
 

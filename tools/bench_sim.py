@@ -31,14 +31,15 @@ BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 three multipliers written+read; contact record written+read. (The hash grid's sort comes on top.)"""
 
 
-def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool) -> HairSolver:
+def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None) -> HairSolver:
     cfg = SimConfig.preset(args.preset)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
     strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
     hair = make_hairstyle(args.style, num_strands=strands, num_vertices=vertices, seed=0)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
-    return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph)
+    return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
+                      lanes_per_strand=lanes)
 
 
 def timed_steps(solver: HairSolver, steps: int) -> float:
@@ -81,41 +82,46 @@ def main() -> None:
     parser.add_argument("--vertices", type=int, default=None)
     parser.add_argument("--worlds", type=int, nargs="+", default=[1])
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--lanes", type=int, nargs="+", default=[None],
+                        help="CUDA threads per strand to compare (default: the solver's choice)")
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    for worlds in args.worlds:
-        for use_graph in ([True, False] if device.is_cuda else [False]):
-            solver = make_solver(args, worlds, use_graph)
-            sec = timed_steps(solver, args.steps)
-            cfg = solver.config
-            particles = worlds * solver.num_strands * solver.num_vertices
-            row = {
-                "worlds": worlds,
-                "graph": use_graph,
-                "strands": solver.num_strands,
-                "vertices": solver.num_vertices,
-                "ms_per_step": sec * 1e3,
-                "steps_per_s": 1.0 / sec,
-                "world_steps_per_s": worlds / sec,
-                "particle_substep_iterations_per_s": particles * cfg.substeps * cfg.max_iterations / sec,
-                "min_dram_GB_per_s": particles * cfg.substeps * BYTES_PER_PARTICLE_SUBSTEP / sec / 1e9,
-            }
-            if device.is_cuda and not use_graph:
-                row["kernel_ms_per_step"] = kernel_breakdown(solver)
-            rows.append(row)
-            print(
-                f"B={worlds:3d} graph={str(use_graph):5s} {solver.num_strands}x{solver.num_vertices}: "
-                f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
-                f"{row['world_steps_per_s']:9.1f} world-steps/s  "
-                f"{row['particle_substep_iterations_per_s']:.3g} particle-substep-iter/s  "
-                f"min DRAM {row['min_dram_GB_per_s']:.1f} GB/s"
-            )
-            for name, ms in row.get("kernel_ms_per_step", {}).items():
-                print(f"      {name:40s} {ms:8.3f} ms/step")
+    configs = [(w, g, lanes) for w in args.worlds for lanes in (args.lanes if device.is_cuda else [None])
+               for g in ([True, False] if device.is_cuda else [False])]
+    for worlds, use_graph, lanes in configs:
+        solver = make_solver(args, worlds, use_graph, lanes)
+        sec = timed_steps(solver, args.steps)
+        cfg = solver.config
+        particles = worlds * solver.num_strands * solver.num_vertices
+        row = {
+            "worlds": worlds,
+            "graph": use_graph,
+            "lanes_per_strand": solver.lanes_per_strand,
+            "strands": solver.num_strands,
+            "vertices": solver.num_vertices,
+            "ms_per_step": sec * 1e3,
+            "steps_per_s": 1.0 / sec,
+            "world_steps_per_s": worlds / sec,
+            "particle_substep_iterations_per_s": particles * cfg.substeps * cfg.max_iterations / sec,
+            "min_dram_GB_per_s": particles * cfg.substeps * BYTES_PER_PARTICLE_SUBSTEP / sec / 1e9,
+        }
+        if device.is_cuda and not use_graph:
+            row["kernel_ms_per_step"] = kernel_breakdown(solver)
+        rows.append(row)
+        print(
+            f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
+            f"{solver.num_strands}x{solver.num_vertices}: "
+            f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
+            f"{row['world_steps_per_s']:9.1f} world-steps/s  "
+            f"{row['particle_substep_iterations_per_s']:.3g} particle-substep-iter/s  "
+            f"min DRAM {row['min_dram_GB_per_s']:.1f} GB/s"
+        )
+        for name, ms in row.get("kernel_ms_per_step", {}).items():
+            print(f"      {name:40s} {ms:8.3f} ms/step")
     result = {
         "device": device.name if device.is_cuda else platform.processor() or platform.machine(),
         "warp": wp.__version__,

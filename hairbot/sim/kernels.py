@@ -4,11 +4,13 @@ Layout: every array is flat over particles p = g * N + i, where g = w * S + s is
 (world w, strand s) and i the vertex along the strand (i = 0 is the root). Rest data is per particle so the
 worlds of a batch may hold different hairstyles with the same (S, N).
 
-Internal constraints (stretch, bending, twist) and contacts run as coloured Gauss-Seidel passes, one thread
-per particle: deterministic without atomics, and parallel enough for one GPU world. (A first version swept
-each strand in one thread; on an H100 that was latency-bound at 2K threads, ~25x slower.) Once per substep
-a per-strand follow-the-leader sweep makes strands exactly inextensible and settles contact priorities.
-Inter-strand contacts run once per substep, Jacobi-style, through a hash grid grouped by world.
+Internal constraints (stretch, bending, twist) and head/comb contacts run as coloured Gauss-Seidel phases,
+deterministic without atomics. One thread block per strand runs every phase of a substep in one launch,
+with block barriers between phases (`solve_strands`): a first version swept each strand in one thread and
+was latency-bound on an H100 at 2K threads; a second launched one kernel per phase, ~1,100 launches a step
+at the paper's iteration counts, and was launch-bound. After the iterations a per-strand follow-the-leader
+sweep makes strands exactly inextensible and settles contact priorities. Inter-strand contacts run once per
+substep, Jacobi-style, through a hash grid grouped by world.
 """
 
 from __future__ import annotations
@@ -508,11 +510,38 @@ def interpolate_poses(
     out.axis1[w] = lerp_axis(tool_axis0[w], tool_axis1[w], alpha1)
 
 
-# Constraint passes. One thread per particle; a pass only runs the constraints of one colour, chosen so that
-# no two constraints of a colour share a particle (Gauss-Seidel without atomics, deterministic):
+# ------------------------------------------------------------------------------ per-strand constraint solve
+# Everything between the inter-strand contacts and the velocity update touches one strand only, so one
+# thread block per strand runs all of it in a single launch: the constraint iterations as coloured
+# Gauss-Seidel phases separated by block barriers, then the follow-the-leader sweep, then the velocity update.
+# No two constraints of a phase share a particle (deterministic without atomics):
 # stretch (i, i+1): colour i % 2; angle (i-k, i, i+k): colour (i // k) % 3; comb-segment (i, i+1): i % 2.
-@wp.kernel
-def solve_stretch(
+# Lane l of a block handles vertices l, l + lanes, ...; on the CPU a block is one thread (lanes = 1), which
+# sweeps the phases in the same order, so both devices compute the same Gauss-Seidel iteration.
+@wp.func_native("WP_TILE_SYNC();")
+def strand_barrier():
+    """Barrier of the strand's thread block (__syncthreads on CUDA; a no-op for a one-thread CPU block)."""
+    ...
+
+
+@wp.struct
+class StrandSolveParams:
+    stretch_iterations: int
+    bending_iterations: int
+    twist_iterations: int
+    alpha_stretch: float  # compliance / substep_dt^2
+    alpha_bend: float
+    alpha_twist: float
+    relax: float
+    radius: float
+    dt: float  # substep
+    inextensible: int  # run the follow-the-leader sweep (zero stretch compliance)
+    slip_stretch: float
+    mass_scale: float  # particle mass per unit inverse mass, for the comb's load
+
+
+@wp.func
+def stretch_phase(
     x: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     rest_length: wp.array(dtype=float),
@@ -520,124 +549,69 @@ def solve_stretch(
     alpha: float,
     relax: float,
     color: int,
+    base: int,
+    lane: int,
+    lanes: int,
     num_vertices: int,
 ):
-    p = wp.tid()
-    i = p % num_vertices
-    if i % 2 != color or i >= num_vertices - 1:
-        return
-    project_distance(x, inv_mass, p, p + 1, rest_length[p], lam, p, alpha, relax)
+    for i in range(color + 2 * lane, num_vertices - 1, 2 * lanes):
+        p = base + i
+        project_distance(x, inv_mass, p, p + 1, rest_length[p], lam, p, alpha, relax)
 
 
-@wp.kernel
-def solve_angles(
+@wp.func
+def angle_phase(
     x: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     rest_angle: wp.array(dtype=float),
-    gap_of_strand: wp.array(dtype=int),
     lam: wp.array(dtype=float),
+    gap: int,
     alpha: float,
     relax: float,
     color: int,
-    fixed_gap: int,
+    base: int,
+    lane: int,
+    lanes: int,
     num_vertices: int,
 ):
-    """Bending (fixed_gap = 1) or twist (fixed_gap = 0: each strand's own gap k) angle constraints."""
-    p = wp.tid()
-    i = p % num_vertices
-    k = fixed_gap
-    if k == 0:
-        k = gap_of_strand[p // num_vertices]
-    if i < k or i >= num_vertices - k or (i // k) % 3 != color:
-        return
-    project_angle(x, inv_mass, p - k, p, p + k, rest_angle[p], lam, p, alpha, relax)
+    """Bending (gap 1) or twist (the strand's gap k) angle constraints of one colour."""
+    for i in range(gap + lane, num_vertices - gap, lanes):
+        if (i // gap) % 3 == color:
+            p = base + i
+            project_angle(x, inv_mass, p - gap, p, p + gap, rest_angle[p], lam, p, alpha, relax)
 
 
-@wp.kernel
-def collide_particles(
-    x: wp.array(dtype=wp.vec3),
-    x_start: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    head: HeadCollider,
-    tool: ToolCollider,
-    tool_active: wp.array(dtype=int),
-    poses: SubstepPoses,
-    rec: ContactRecord,
-    radius: float,
-    dt: float,
-    particles_per_world: int,
-):
-    """Head and comb contacts of every free particle."""
-    p = wp.tid()
-    if inv_mass[p] == 0.0:
-        return
-    w = p // particles_per_world
-    inv_dt = 1.0 / dt
-    collide_head(x, p, head, poses.head[w], poses.head_prev[w], head.margin[p], inv_dt, rec)
-    if tool_active[w] != 0:
-        collide_tool_particle(
-            x, x_start, p, tool, poses.tip0[w], poses.axis0[w], poses.tip1[w], poses.axis1[w], radius, inv_dt, rec
-        )
-
-
-@wp.kernel
-def collide_segments(
-    x: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    tool: ToolCollider,
-    tool_active: wp.array(dtype=int),
-    poses: SubstepPoses,
-    radius: float,
-    color: int,
-    num_vertices: int,
-    particles_per_world: int,
-):
-    """Strand segments against the comb's core, so the comb cannot pass between two vertices."""
-    p = wp.tid()
-    i = p % num_vertices
-    w = p // particles_per_world
-    if i % 2 != color or i >= num_vertices - 1 or tool_active[w] == 0:
-        return
-    collide_tool_segment(x, inv_mass, p, p + 1, tool, poses.tip1[w], poses.axis1[w], radius)
-
-
-@wp.kernel
-def finish_strands(
+@wp.func
+def follow_the_leader(
     x: wp.array(dtype=wp.vec3),
     x_start: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     rest_length: wp.array(dtype=float),
     head: HeadCollider,
     tool: ToolCollider,
-    tool_active: wp.array(dtype=int),
-    poses: SubstepPoses,
+    active: bool,
+    pose: wp.transform,
+    pose_prev: wp.transform,
+    tip0: wp.vec3,
+    axis0: wp.vec3,
+    tip1: wp.vec3,
+    axis1: wp.vec3,
     rec: ContactRecord,
     radius: float,
-    dt: float,
+    inv_dt: float,
     slip_stretch: float,
+    base: int,
     num_vertices: int,
-    strands_per_world: int,
 ):
-    """One thread per strand, once per substep, after the iterations: a follow-the-leader sweep (Mueller et
-    al. 2012) from the root puts every segment at its rest length (inextensible strands), moving only the
-    child, with its contacts resolved on the way. After the iterations the corrections are small, so it
-    adds little artificial damping.
+    """One sweep per strand and substep, after the iterations: follow-the-leader (Mueller et al. 2012) from
+    the root puts every segment at its rest length (inextensible strands), moving only the child, with its
+    contacts resolved on the way. After the iterations the corrections are small, so it adds little
+    artificial damping.
 
     Where the contacts and the strand cannot all be met (a strand hooked by the comb and held by its root,
     or pinched between comb and scalp) the head comes first, then the strand's length, then the comb: past
     a relative length error of `slip_stretch` the strand slips past the comb (its compliant tip, in reality).
     """
-    g = wp.tid()
-    w = g // strands_per_world
-    base = g * num_vertices
-    inv_dt = 1.0 / dt
-    active = tool_active[w] != 0
-    pose = poses.head[w]
-    pose_prev = poses.head_prev[w]
-    tip0 = poses.tip0[w]
-    axis0 = poses.axis0[w]
-    tip1 = poses.tip1[w]
-    axis1 = poses.axis1[w]
     # The chain is carried in registers (prev, cur): each vertex is read and written once.
     prev = x[base]
     for i in range(1, num_vertices):
@@ -673,6 +647,123 @@ def finish_strands(
                 cur = at_length(prev, cur, rest)
         x[p] = cur
         prev = cur
+
+
+@wp.func
+def update_velocity(
+    x: wp.array(dtype=wp.vec3),
+    x_start: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    rec: ContactRecord,
+    tool_impulse: wp.array(dtype=wp.vec3),
+    p: int,
+    w: int,
+    dt: float,
+    mass_scale: float,
+):
+    """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
+    loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
+
+    The comb's load: for particles last touching it, the mass times the net correction along the contact
+    normal (final position minus the unconstrained prediction, still in v), summed per world."""
+    vel = (x[p] - x_start[p]) / dt
+    depth = rec.depth[p]
+    if depth > 0.0:
+        n = rec.normal[p]
+        if rec.kind[p] == CONTACT_TOOL and inv_mass[p] > 0.0:
+            predicted = x_start[p] + v[p] * dt
+            push = wp.dot(x[p] - predicted, n)
+            if push > 0.0:
+                wp.atomic_add(tool_impulse, w, n * (push * mass_scale / inv_mass[p]))
+        vc = rec.velocity[p]
+        vr = vel - vc
+        vn = wp.min(wp.dot(vr, n), 0.0)
+        vt = vr - n * wp.dot(vr, n)
+        lt = wp.length(vt)
+        if lt > EPS:
+            vt = vt * wp.max(0.0, 1.0 - rec.friction[p] * depth / (dt * lt))
+        vel = vc + n * vn + vt
+    v[p] = vel
+
+
+@wp.kernel
+def solve_strands(
+    x: wp.array(dtype=wp.vec3),
+    x_start: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    rest_length: wp.array(dtype=float),
+    rest_bend: wp.array(dtype=float),
+    rest_twist: wp.array(dtype=float),
+    gap_of_strand: wp.array(dtype=int),
+    lam_stretch: wp.array(dtype=float),
+    lam_bend: wp.array(dtype=float),
+    lam_twist: wp.array(dtype=float),
+    head: HeadCollider,
+    tool: ToolCollider,
+    tool_active: wp.array(dtype=int),
+    poses: SubstepPoses,
+    rec: ContactRecord,
+    tool_impulse: wp.array(dtype=wp.vec3),
+    params: StrandSolveParams,
+    num_vertices: int,
+    strands_per_world: int,
+    lanes: int,
+):
+    """One substep's constraint solve of strand g by the `lanes` threads of its block (launch dim
+    (strands, lanes), block_dim = lanes): iterations of bending, twist, stretch, head/comb particle and
+    comb-segment contacts; the follow-the-leader sweep; the velocity update with friction."""
+    g, lane = wp.tid()
+    N = num_vertices
+    base = g * N
+    w = g // strands_per_world
+    active = tool_active[w] != 0
+    gap = gap_of_strand[g]
+    inv_dt = 1.0 / params.dt
+    pose = poses.head[w]
+    pose_prev = poses.head_prev[w]
+    tip0 = poses.tip0[w]
+    axis0 = poses.axis0[w]
+    tip1 = poses.tip1[w]
+    axis1 = poses.axis1[w]
+    iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
+    for it in range(iterations):
+        if it < params.bending_iterations:
+            for color in range(3):
+                angle_phase(x, inv_mass, rest_bend, lam_bend, 1, params.alpha_bend, params.relax, color, base,
+                            lane, lanes, N)
+                strand_barrier()
+        if it < params.twist_iterations:
+            for color in range(3):
+                angle_phase(x, inv_mass, rest_twist, lam_twist, gap, params.alpha_twist, params.relax, color,
+                            base, lane, lanes, N)
+                strand_barrier()
+        if it < params.stretch_iterations:  # last: the strand leaves each iteration near its length
+            for color in range(2):
+                stretch_phase(x, inv_mass, rest_length, lam_stretch, params.alpha_stretch, params.relax, color,
+                              base, lane, lanes, N)
+                strand_barrier()
+        for i in range(lane, N, lanes):  # head and comb contacts of every free particle
+            p = base + i
+            if inv_mass[p] != 0.0:
+                collide_head(x, p, head, pose, pose_prev, head.margin[p], inv_dt, rec)
+                if active:
+                    collide_tool_particle(x, x_start, p, tool, tip0, axis0, tip1, axis1, params.radius, inv_dt,
+                                          rec)
+        strand_barrier()
+        if active:  # strand segments against the comb's core, so the comb cannot pass between two vertices
+            for color in range(2):
+                for i in range(color + 2 * lane, N - 1, 2 * lanes):
+                    collide_tool_segment(x, inv_mass, base + i, base + i + 1, tool, tip1, axis1, params.radius)
+                strand_barrier()
+    if params.inextensible != 0:
+        if lane == 0:
+            follow_the_leader(x, x_start, inv_mass, rest_length, head, tool, active, pose, pose_prev, tip0, axis0,
+                              tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base, N)
+        strand_barrier()
+    for i in range(lane, N, lanes):
+        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, base + i, w, params.dt, params.mass_scale)
 
 
 @wp.kernel
@@ -761,44 +852,6 @@ def apply_contact_deltas(
         x[p] = x[p] + delta[p] * (relax / c)
     delta[p] = wp.vec3(0.0, 0.0, 0.0)
     count[p] = 0.0
-
-
-@wp.kernel
-def update_velocity(
-    x: wp.array(dtype=wp.vec3),
-    x_start: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    rec: ContactRecord,
-    tool_impulse: wp.array(dtype=wp.vec3),
-    dt: float,
-    mass_scale: float,
-    particles_per_world: int,
-):
-    """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
-    loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
-
-    The comb's load: for particles last touching it, the mass times the net correction along the contact
-    normal (final position minus the unconstrained prediction, still in v), summed per world."""
-    p = wp.tid()
-    vel = (x[p] - x_start[p]) / dt
-    depth = rec.depth[p]
-    if depth > 0.0:
-        n = rec.normal[p]
-        if rec.kind[p] == CONTACT_TOOL and inv_mass[p] > 0.0:
-            predicted = x_start[p] + v[p] * dt
-            push = wp.dot(x[p] - predicted, n)
-            if push > 0.0:
-                wp.atomic_add(tool_impulse, p // particles_per_world, n * (push * mass_scale / inv_mass[p]))
-        vc = rec.velocity[p]
-        vr = vel - vc
-        vn = wp.min(wp.dot(vr, n), 0.0)
-        vt = vr - n * wp.dot(vr, n)
-        lt = wp.length(vt)
-        if lt > EPS:
-            vt = vt * wp.max(0.0, 1.0 - rec.friction[p] * depth / (dt * lt))
-        vel = vc + n * vn + vt
-    v[p] = vel
 
 
 @wp.kernel

@@ -107,6 +107,7 @@ class HairSolver:
     rest_positions: [S, N, 3] or [B, S, N, 3] m in the head frame, root first (the rest shape: rest lengths,
     rest angles and root anchors come from it). twist_gap: one int or one per world, given for the paper's
     100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
+    lanes_per_strand: CUDA threads that solve one strand (default: N rounded up to a warp, at most 256).
     """
 
     def __init__(
@@ -119,6 +120,7 @@ class HairSolver:
         device: str | None = None,
         T_world_head: np.ndarray | None = None,
         use_graph: bool | None = None,
+        lanes_per_strand: int | None = None,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -223,6 +225,13 @@ class HairSolver:
             self.grid = wp.HashGrid(128, 128, 128, device=dev)
             self.grid.reserve(P, with_groups=True)
 
+        # Threads per strand in the constraint solve: one per vertex (a whole number of warps) on CUDA, so a
+        # block's barriers stay cheap; one on the CPU, whose blocks are one thread.
+        self.lanes_per_strand = 1
+        if self.device.is_cuda:
+            self.lanes_per_strand = lanes_per_strand or min(256, 32 * -(-N // 32))
+            if not 1 <= self.lanes_per_strand <= 1024:
+                raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
 
@@ -294,11 +303,21 @@ class HairSolver:
         h = cfg.substep_dt
         dev = self.device
         self.tool_impulse.zero_()
-        alpha_s = cfg.stretch_compliance / h**2
-        alpha_b = cfg.bending_compliance / h**2
-        alpha_t = cfg.twist_compliance / h**2
-        relax = cfg.relaxation
+        params = kernels.StrandSolveParams()
+        params.stretch_iterations = cfg.stretch_iterations
+        params.bending_iterations = cfg.bending_iterations
+        params.twist_iterations = cfg.twist_iterations
+        params.alpha_stretch = cfg.stretch_compliance / h**2
+        params.alpha_bend = cfg.bending_compliance / h**2
+        params.alpha_twist = cfg.twist_compliance / h**2
+        params.relax = cfg.relaxation
+        params.radius = cfg.particle_radius
+        params.dt = h
+        params.inextensible = int(cfg.stretch_compliance == 0.0)
+        params.slip_stretch = cfg.tool_slip_stretch
+        params.mass_scale = cfg.force_linear_density / cfg.linear_density
         lam_s, lam_b, lam_t = self.lam
+        lanes = self.lanes_per_strand
 
         def launch(kernel, dim, *inputs):
             wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
@@ -315,32 +334,13 @@ class HairSolver:
                 self.grid.build(self.grid_points, 2.0 * cfg.particle_radius, groups=self.world_of_particle)
                 launch(kernels.inter_strand_contacts, P, self.grid.id, self.x, self.x_start, self.inv_mass,
                        self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction, N, S)
-                launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count, relax)
-            for it in range(cfg.max_iterations):
-                if it < cfg.bending_iterations:
-                    for color in range(3):
-                        launch(kernels.solve_angles, P, self.x, self.inv_mass, self.rest_bend, self.twist_gap,
-                               lam_b, alpha_b, relax, color, 1, N)
-                if it < cfg.twist_iterations:
-                    for color in range(3):
-                        launch(kernels.solve_angles, P, self.x, self.inv_mass, self.rest_twist, self.twist_gap,
-                               lam_t, alpha_t, relax, color, 0, N)
-                if it < cfg.stretch_iterations:  # last: the strand leaves each iteration near its length
-                    for color in range(2):
-                        launch(kernels.solve_stretch, P, self.x, self.inv_mass, self.rest_length, lam_s,
-                               alpha_s, relax, color, N)
-                launch(kernels.collide_particles, P, self.x, self.x_start, self.inv_mass, self.head_collider,
-                       self.tool_collider, self.tool_active, self.poses, self.contacts, cfg.particle_radius, h,
-                       S * N)
-                for color in range(2):
-                    launch(kernels.collide_segments, P, self.x, self.inv_mass, self.tool_collider,
-                           self.tool_active, self.poses, cfg.particle_radius, color, N, S * N)
-            if cfg.stretch_compliance == 0.0:
-                launch(kernels.finish_strands, G, self.x, self.x_start, self.inv_mass, self.rest_length,
-                       self.head_collider, self.tool_collider, self.tool_active, self.poses, self.contacts,
-                       cfg.particle_radius, h, cfg.tool_slip_stretch, N, S)
-            launch(kernels.update_velocity, P, self.x, self.x_start, self.v, self.inv_mass, self.contacts,
-                   self.tool_impulse, h, cfg.force_linear_density / cfg.linear_density, S * N)
+                launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
+                       cfg.relaxation)
+            wp.launch(kernels.solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
+                      inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
+                              self.rest_twist, self.twist_gap, lam_s, lam_b, lam_t, self.head_collider,
+                              self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
+                              params, N, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    cfg.gravity_threshold, N, S)
