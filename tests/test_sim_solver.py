@@ -160,3 +160,25 @@ def test_resting_hair_stays_put_when_the_head_sits_far_from_the_world_origin():
         solver.step()
     assert np.abs(solver.positions("head")[0] - hair).max() < 5e-5
     np.testing.assert_allclose(solver.positions("world")[0], hair + T[:3, 3], atol=1e-6)
+
+
+def test_slow_strands_without_gravity_come_to_rest_and_falling_ones_do_not():
+    hair = spiky_hair(strands=20, vertices=12)
+    nudge = np.zeros_like(hair)
+    nudge[:, 2:] = [0.0, 4e-4, 0.0]  # 0.4 mm/s: a neighbour's push, well under rest_speed
+    speeds = {}
+    for rest_speed in (SimConfig().rest_speed, 0.0):
+        cfg = SimConfig.preset("cpu-small").replace(gravity_mode="off", rest_speed=rest_speed,
+                                                    inter_strand_contacts=False)
+        solver = HairSolver(hair, cfg, device="cpu")
+        solver.set_state(dataclasses.replace(solver.get_state(), velocities=nudge[None]))
+        moved = np.abs(run(solver, 3) - hair).max()
+        speeds[rest_speed] = np.abs(solver.get_state().velocities).max()
+        if rest_speed > 0.0:
+            assert moved < 1e-6  # stopped within the first substep (0.4 mm/s x 2 ms = 0.8 um)
+    assert speeds[SimConfig().rest_speed] == 0.0
+    assert speeds[0.0] > 1e-4  # without it the push carries on, damped only by the bending and damping
+
+    # gravity on: a strand starting from rest must fall although it starts slower than rest_speed
+    falling = HairSolver(hair, config(), device="cpu")
+    assert np.abs(run(falling, 5) - hair).max() > 1e-4

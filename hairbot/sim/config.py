@@ -71,6 +71,11 @@ class SimConfig:
     """'scheduled': gravity acts on a strand once it was disturbed (the paper's scheduling); 'always'; 'off'."""
     gravity_threshold: float = 0.002
     """Displacement from rest, m, of any particle that marks its strand disturbed (turns its gravity on)."""
+    rest_speed: float = 0.001
+    """Particles of strands without gravity that end a substep slower than this, m/s, stop (ours: the static
+    friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
+    paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
+    over the whole head; 0 turns it off."""
     check_every: int = 10
     """Steps between checks for non-finite positions (each check synchronises with the device)."""
 
@@ -92,6 +97,7 @@ class SimConfig:
             need(getattr(self, f) >= 0, f, ">= 0")
         need(0.0 < self.relaxation <= 2.0, "relaxation", "in (0, 2]")
         need(self.twist_gap >= 2, "twist_gap", ">= 2")
+        need(self.rest_speed >= 0, "rest_speed", ">= 0")
         for f in ("head_friction", "tool_friction", "hair_friction"):
             need(getattr(self, f) >= 0, f, ">= 0")
         need(self.tool_radius > 0 and self.tool_length > 0, "tool_radius", "tool radius and length > 0")

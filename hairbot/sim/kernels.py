@@ -538,6 +538,7 @@ class StrandSolveParams:
     inextensible: int  # run the follow-the-leader sweep (zero stretch compliance)
     slip_stretch: float
     mass_scale: float  # particle mass per unit inverse mass, for the comb's load
+    rest_speed: float  # strands without gravity: slower particles stop
 
 
 @wp.func
@@ -661,9 +662,11 @@ def update_velocity(
     w: int,
     dt: float,
     mass_scale: float,
+    rest_speed: float,
 ):
     """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
     loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
+    Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops.
 
     The comb's load: for particles last touching it, the mass times the net correction along the contact
     normal (final position minus the unconstrained prediction, still in v), summed per world."""
@@ -684,6 +687,8 @@ def update_velocity(
         if lt > EPS:
             vt = vt * wp.max(0.0, 1.0 - rec.friction[p] * depth / (dt * lt))
         vel = vc + n * vn + vt
+    if wp.length(vel) < rest_speed:
+        vel = wp.vec3(0.0, 0.0, 0.0)
     v[p] = vel
 
 
@@ -697,6 +702,7 @@ def solve_strands(
     rest_bend: wp.array(dtype=float),
     rest_twist: wp.array(dtype=float),
     gap_of_strand: wp.array(dtype=int),
+    gravity_on: wp.array(dtype=int),
     lam_stretch: wp.array(dtype=float),
     lam_bend: wp.array(dtype=float),
     lam_twist: wp.array(dtype=float),
@@ -762,8 +768,12 @@ def solve_strands(
             follow_the_leader(x, x_start, inv_mass, rest_length, head, tool, active, pose, pose_prev, tip0, axis0,
                               tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base, N)
         strand_barrier()
+    rest_speed = params.rest_speed
+    if gravity_on[g] != 0:
+        rest_speed = 0.0
     for i in range(lane, N, lanes):
-        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, base + i, w, params.dt, params.mass_scale)
+        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, base + i, w, params.dt, params.mass_scale,
+                        rest_speed)
 
 
 @wp.kernel

@@ -316,6 +316,7 @@ class HairSolver:
         params.inextensible = int(cfg.stretch_compliance == 0.0)
         params.slip_stretch = cfg.tool_slip_stretch
         params.mass_scale = cfg.force_linear_density / cfg.linear_density
+        params.rest_speed = cfg.rest_speed
         lam_s, lam_b, lam_t = self.lam
         lanes = self.lanes_per_strand
 
@@ -338,9 +339,9 @@ class HairSolver:
                        cfg.relaxation)
             wp.launch(kernels.solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
-                              self.rest_twist, self.twist_gap, lam_s, lam_b, lam_t, self.head_collider,
-                              self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
-                              params, N, S, lanes])
+                              self.rest_twist, self.twist_gap, self.gravity_on, lam_s, lam_b, lam_t,
+                              self.head_collider, self.tool_collider, self.tool_active, self.poses, self.contacts,
+                              self.tool_impulse, params, N, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    cfg.gravity_threshold, N, S)
