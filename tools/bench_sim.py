@@ -122,6 +122,12 @@ def main() -> None:
         )
         for name, ms in row.get("kernel_ms_per_step", {}).items():
             print(f"      {name:40s} {ms:8.3f} ms/step")
+        write_result(args, device, rows)  # after every row: a run cut short keeps what it measured
+
+
+def write_result(args: argparse.Namespace, device, rows: list[dict]) -> None:
+    if not args.json:
+        return
     result = {
         "device": device.name if device.is_cuda else platform.processor() or platform.machine(),
         "warp": wp.__version__,
@@ -130,9 +136,8 @@ def main() -> None:
         "inter_strand_contacts": not args.no_contacts,
         "rows": rows,
     }
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=1))
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":
