@@ -356,3 +356,21 @@ def test_cuda_matches_cpu(style):
     a, b = trace_segments(cpu, config), trace_segments(gpu, config)
     assert torch.equal(a.valid, b.valid.cpu())
     torch.testing.assert_close(b.vertices.cpu(), a.vertices, atol=1e-5, rtol=0)
+
+
+def test_closed_form_principal_axis_matches_lapack_and_handles_degenerate_tensors():
+    from hairbot.state.voxelize import principal_axis
+
+    rng = np.random.default_rng(3)
+    for points in (1, 2, 3, 7):
+        t = rng.normal(size=(5000, points, 3))
+        t /= np.linalg.norm(t, axis=-1, keepdims=True)
+        tensor = np.einsum("uki,ukj->uij", t, t)
+        w, v = np.linalg.eigh(tensor)
+        got = principal_axis(torch.from_numpy(tensor)).numpy()
+        separated = (w[:, 2] - w[:, 1]) > 1e-6 * w[:, 2]
+        np.testing.assert_allclose(np.abs((got * v[..., -1]).sum(-1))[separated], 1.0, atol=1e-12)
+    # top pair equal: any unit vector of the xy plane; isotropic: any unit vector
+    flat = principal_axis(torch.from_numpy(np.stack([np.diag([2.0, 2.0, 0.5]), np.eye(3)])))
+    assert abs(flat[0, 2].item()) < 1e-12 and abs(flat[0].norm().item() - 1.0) < 1e-12
+    assert abs(flat[1].norm().item() - 1.0) < 1e-12

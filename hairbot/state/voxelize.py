@@ -6,9 +6,11 @@ eigenvector of the structure tensor T = sum_i t_i t_i^T over the unit tangents t
 of a set of lines; averaging raw vectors would cancel t and -t), stored with the canonical sign of
 `hairbot.state.grid`. Every point weighs the same. Points outside the grid box are dropped.
 
-Two implementations with the same answers: `voxelize_points` (numpy, float64, one state) and
-`voxelize_points_torch` (torch, batched [B, P, 3], scatter-add of the six tensor entries and `torch.linalg.eigh`
-on the occupied voxels only, any device).
+Two implementations with the same answers: `voxelize_points` (numpy, float64, one state, `numpy.linalg.eigh`:
+the reference) and `voxelize_points_torch` (torch, batched [B, P, 3], scatter-add of the six tensor entries and
+a closed-form principal axis of each occupied voxel's tensor, `principal_axis`, on any device). Not
+`torch.linalg.eigh`: on CUDA its batched solver asks for workspace growing with the batch (533 GiB for a
+48-state batch on an H100) or fails inside cuSOLVER.
 """
 
 from __future__ import annotations
@@ -60,6 +62,44 @@ def voxelize_points(xyz: np.ndarray, dirs: np.ndarray, grid: GridConfig = GridCo
     return HairState(
         occupancy=occupancy.reshape(grid.shape), orientation=orientation.reshape(*grid.shape, 3), grid=grid
     )
+
+
+def principal_axis(tensor: torch.Tensor) -> torch.Tensor:
+    """Unit eigenvector of the largest eigenvalue of symmetric 3x3 matrices [..., 3, 3] (float64 advised).
+
+    Closed form: the largest eigenvalue by the trigonometric solution of the characteristic cubic, then the
+    eigenvector as the longest cross product of two rows of (A - lambda I), whose rows span the plane
+    orthogonal to it. Where the top two eigenvalues coincide (rows all parallel to the third eigenvector)
+    any unit vector orthogonal to the rows is returned; for A = c I, the x axis.
+    """
+    eye = torch.eye(3, dtype=tensor.dtype, device=tensor.device)
+    q = tensor.diagonal(dim1=-2, dim2=-1).sum(-1) / 3.0
+    b = tensor - q[..., None, None] * eye
+    p = (b.square().sum((-2, -1)) / 6.0).sqrt()
+    safe_p = torch.where(p > 0, p, torch.ones_like(p))
+    r = (torch.linalg.det(b / safe_p[..., None, None]) / 2.0).clamp(-1.0, 1.0)
+    largest = q + 2.0 * p * torch.cos(torch.acos(r) / 3.0)
+    m = tensor - largest[..., None, None] * eye
+    rows = m.unbind(-2)
+    crosses = torch.stack([torch.linalg.cross(rows[0], rows[1]), torch.linalg.cross(rows[0], rows[2]),
+                           torch.linalg.cross(rows[1], rows[2])], dim=-2)  # [..., 3, 3]
+    norms = crosses.norm(dim=-1)
+    best = norms.argmax(-1, keepdim=True)
+    axis = crosses.gather(-2, best[..., None].expand(*best.shape, 3)).squeeze(-2)
+    axis_norm = norms.gather(-1, best).squeeze(-1)
+    # Degenerate top pair: the rows are parallel to the remaining eigenvector; any orthogonal unit vector.
+    row_norms = m.norm(dim=-1)
+    longest = m.gather(-2, row_norms.argmax(-1, keepdim=True)[..., None].expand(*row_norms.shape[:-1], 1, 3))
+    longest = longest.squeeze(-2)
+    helper = torch.where((longest[..., :1].abs() < 0.9 * longest.norm(dim=-1, keepdim=True)),
+                         eye[0].expand_as(longest), eye[1].expand_as(longest))
+    orthogonal = torch.linalg.cross(longest, helper)
+    scale = m.square().sum((-2, -1))
+    degenerate = axis_norm.square() <= 1e-20 * scale.square()
+    axis = torch.where(degenerate[..., None], orthogonal, axis)
+    isotropic = scale <= 1e-24 * tensor.square().sum((-2, -1)).clamp_min(1e-300)
+    axis = torch.where(isotropic[..., None], eye[0].expand_as(axis), axis)
+    return axis / axis.norm(dim=-1, keepdim=True)
 
 
 def voxelize_points_torch(
@@ -114,7 +154,7 @@ def voxelize_points_torch(
     tensor = torch.stack(
         [e[:, [0, 1, 2]], e[:, [1, 3, 4]], e[:, [2, 4, 5]]], dim=-2
     )  # [U, 3, 3], rows (xx xy xz) (xy yy yz) (xz yz zz)
-    principal = torch.linalg.eigh(tensor)[1][..., -1]  # [U, 3]
+    principal = principal_axis(tensor)  # [U, 3]
     orientation = torch.zeros(batch * num, 3, dtype=torch.float32, device=device)
     orientation[sel] = canonical_sign(principal).to(torch.float32)
     occ = occupied.reshape(batch, *grid.shape)
