@@ -115,22 +115,39 @@ def test_cuda_matches_cpu():
     np.testing.assert_allclose(gpu, cpu, atol=1e-4)
 
 
+def comb_sweep(solver: HairSolver, hair: np.ndarray, steps: int) -> float:
+    """A horizontal comb (axis x) swept front to back through the upper hair; returns the peak comb force."""
+    top = hair[hair[..., 2] > np.quantile(hair[..., 2], 0.7)]
+    centre = top.mean(axis=0)
+    axis = np.array([1.0, 0.0, 0.0])
+    peak = 0.0
+    for k in range(steps + 1):
+        tip = centre - 0.08 * axis + np.array([0.0, 0.1 - 0.2 * k / steps, 0.0])
+        solver.set_tool(tip, axis, teleport=k == 0)
+        if k:
+            solver.step()
+            peak = max(peak, float(np.linalg.norm(solver.tool_force(), axis=-1).max()))
+    return peak
+
+
+def test_comb_sweep_moves_the_upper_hair():
+    hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    solver = HairSolver(hair, config(), device="cpu")
+    assert comb_sweep(solver, hair, 40) > 0.0
+    assert np.abs(solver.positions()[0] - hair).max() > 5e-3
+
+
 @pytest.mark.cuda
 @pytest.mark.parametrize("lanes", [None, 32, 96])
 def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes):
     # 40 vertices: 32 lanes loop twice over a strand, 96 leave lanes idle; every phase's barrier matters.
-    from hairbot.sim.demo import demo_stroke
-    from hairbot.sim.rollout import run_stroke
-
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
     finals = []
     for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):
         solver = HairSolver(hair, config(), device=device, lanes_per_strand=lanes_per_strand)
-        report = run_stroke(solver, demo_stroke(solver.head), 40)
-        assert report.max_tool_force_n > 0.0  # the comb met the hair
+        comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
     moved = np.abs(finals[0] - hair).max()
-    assert moved > 5e-3
     np.testing.assert_allclose(finals[1], finals[0], atol=2e-4 * max(1.0, moved / 0.01))
 
 
