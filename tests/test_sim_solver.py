@@ -138,9 +138,9 @@ def test_comb_sweep_moves_the_upper_hair():
 
 
 @pytest.mark.cuda
-@pytest.mark.parametrize("lanes", [None, 32, 96])
+@pytest.mark.parametrize("lanes", [None, 96])
 def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes):
-    # 40 vertices: 32 lanes loop twice over a strand, 96 leave lanes idle; every phase's barrier matters.
+    # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
     finals = []
     for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):

@@ -3,7 +3,8 @@
     python tools/bench_sim.py --device cpu --preset cpu-small
     python tools/bench_sim.py --device cuda:0 --preset paper --worlds 1 8 32 --json out/bench_sim.json
 
-Each configuration runs with the comb moving through the hair (the demo stroke). On CUDA it is timed with and
+Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
+combing, not resting hair (the warm-up runs the stroke up to there). On CUDA it is timed with and
 without CUDA graph capture, and one step is profiled per kernel. "min DRAM GB/s" divides the least memory
 traffic a step must make (every particle's state and rest data read and written once per substep) by the
 measured time: the distance to the card's bandwidth shows how far from memory-bound the solver is.
@@ -42,22 +43,30 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
                       lanes_per_strand=lanes)
 
 
-def timed_steps(solver: HairSolver, steps: int) -> float:
+def timed_steps(solver: HairSolver, steps: int) -> tuple[float, int]:
+    """Seconds per step with the comb in the hair, and the step at which it first met the hair: the warm-up
+    (compile, graph capture) runs the stroke until the comb carries a load, then `steps` are timed."""
     stroke = demo_stroke(solver.head)
     tip, axis, _ = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, teleport=True)
-    for k in range(3):  # warm-up: compile, capture
-        tip, axis, _ = tool_pose_at(stroke, (k + 1) * solver.config.dt)
+    k = 0
+    contact = False
+    while k < 3 or (not contact and (k + 1) * solver.config.dt < stroke.duration_s):
+        k += 1
+        tip, axis, _ = tool_pose_at(stroke, k * solver.config.dt)
         solver.set_tool(tip, axis)
         solver.step()
+        contact = bool(np.linalg.norm(solver.tool_force(), axis=-1).max() > 0.0)
+    if not contact:
+        raise SystemExit("the demo stroke never met the hair: nothing to time")
     wp.synchronize_device(solver.device)
     start = time.perf_counter()
-    for k in range(steps):
-        tip, axis, _ = tool_pose_at(stroke, (k + 4) * solver.config.dt)
+    for j in range(steps):
+        tip, axis, _ = tool_pose_at(stroke, (k + 1 + j) * solver.config.dt)
         solver.set_tool(tip, axis)
         solver.step()
     wp.synchronize_device(solver.device)
-    return (time.perf_counter() - start) / steps
+    return (time.perf_counter() - start) / steps, k
 
 
 def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
@@ -94,7 +103,7 @@ def main() -> None:
                for g in ([True, False] if device.is_cuda else [False])]
     for worlds, use_graph, lanes in configs:
         solver = make_solver(args, worlds, use_graph, lanes)
-        sec = timed_steps(solver, args.steps)
+        sec, contact_step = timed_steps(solver, args.steps)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
         row = {
@@ -103,6 +112,7 @@ def main() -> None:
             "lanes_per_strand": solver.lanes_per_strand,
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
+            "comb_in_hair_from_step": contact_step,
             "ms_per_step": sec * 1e3,
             "steps_per_s": 1.0 / sec,
             "world_steps_per_s": worlds / sec,

@@ -107,7 +107,7 @@ class HairSolver:
     rest_positions: [S, N, 3] or [B, S, N, 3] m in the head frame, root first (the rest shape: rest lengths,
     rest angles and root anchors come from it). twist_gap: one int or one per world, given for the paper's
     100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
-    lanes_per_strand: CUDA threads that solve one strand (default: N rounded up to a warp, at most 256).
+    lanes_per_strand: CUDA threads that solve one strand (default 32, one warp).
     """
 
     def __init__(
@@ -225,11 +225,12 @@ class HairSolver:
             self.grid = wp.HashGrid(128, 128, 128, device=dev)
             self.grid.reserve(P, with_groups=True)
 
-        # Threads per strand in the constraint solve: one per vertex (a whole number of warps) on CUDA, so a
-        # block's barriers stay cheap; one on the CPU, whose blocks are one thread.
+        # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
+        # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
+        # thread.
         self.lanes_per_strand = 1
         if self.device.is_cuda:
-            self.lanes_per_strand = lanes_per_strand or min(256, 32 * -(-N // 32))
+            self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
