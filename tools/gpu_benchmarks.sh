@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Every GPU figure of BENCHMARKS.md in one run, most important first; each step has its own time limit so a
+# slow one cannot starve the rest, and each writes its JSON as soon as it has it.
+#
+#   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE]        # DEVICE defaults to cuda:0
+#
+# About 8 minutes on an H100 with a cold Warp kernel cache (the solver module compiles in ~20 s, MuJoCo Warp's
+# smooth-dynamics kernels in ~10 s).
+set -u
+out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
+device=${2:-cuda:0}
+mkdir -p "$out"
+py=${PYTHON:-python3}
+
+step() {  # step NAME SECONDS COMMAND...: run, keep its output in OUT_DIR/NAME.txt, show the tail
+    local name=$1 limit=$2
+    shift 2
+    echo "== $name (limit ${limit} s): $*"
+    timeout "$limit" "$@" >"$out/$name.txt" 2>&1
+    echo "   exit $? ; last lines:"
+    tail -n 12 "$out/$name.txt" | sed 's/^/   /'
+}
+
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
+step sim 150 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 8 32 --steps 10 \
+    --json "$out/bench_sim.json"
+step cuda_tests 120 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py tests/test_state.py \
+    tests/test_metrics.py tests/test_motion.py
+step metrics 90 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
+    --json "$out/bench_metrics.json"
+step scene 150 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
+step datagen 200 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
+    --motions 32 --json "$out/bench_datagen.json"
