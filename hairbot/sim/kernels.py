@@ -7,10 +7,11 @@ worlds of a batch may hold different hairstyles with the same (S, N).
 Internal constraints (stretch, bending, twist) and head/comb contacts run as coloured Gauss-Seidel phases,
 deterministic without atomics. One thread block per strand runs every phase of a substep in one launch,
 with block barriers between phases (`solve_strands`): a first version swept each strand in one thread and
-was latency-bound on an H100 at 2K threads; a second launched one kernel per phase, ~1,100 launches a step
-at the paper's iteration counts, and was launch-bound. After the iterations a per-strand follow-the-leader
-sweep makes strands exactly inextensible and settles contact priorities. Inter-strand contacts run once per
-substep, Jacobi-style, through a hash grid grouped by world.
+was latency-bound on an H100 at 2K threads (6.7 steps/s at paper scale); a second launched one kernel per
+phase, ~1,100 launches a step at the paper's iteration counts; this one ran 130 steps/s (BENCHMARKS.md).
+After the iterations a per-strand follow-the-leader sweep makes strands exactly inextensible and settles
+contact priorities. Inter-strand contacts run once per substep, Jacobi-style, through a hash grid grouped by
+world.
 """
 
 from __future__ import annotations
