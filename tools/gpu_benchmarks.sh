@@ -4,8 +4,8 @@
 #
 #   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE]        # DEVICE defaults to cuda:0
 #
-# About 8 minutes on an H100 with a cold Warp kernel cache (the solver module compiles in ~20 s, MuJoCo Warp's
-# smooth-dynamics kernels in ~10 s).
+# At most 9 minutes (the limits add up to 540 s), to fit one 10-minute device call with the wheel install; on
+# a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth dynamics in ~10 s.
 set -u
 out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
 device=${2:-cuda:0}
@@ -22,12 +22,12 @@ step() {  # step NAME SECONDS COMMAND...: run, keep its output in OUT_DIR/NAME.t
 }
 
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
-step sim 150 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 8 32 --steps 10 \
+step sim 120 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 8 32 --steps 10 \
     --json "$out/bench_sim.json"
-step cuda_tests 120 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py tests/test_state.py \
+step cuda_tests 90 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py tests/test_state.py \
     tests/test_metrics.py tests/test_motion.py
-step metrics 90 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
+step metrics 60 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
     --json "$out/bench_metrics.json"
-step scene 150 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
-step datagen 200 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
+step scene 120 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
+step datagen 150 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
     --motions 32 --json "$out/bench_datagen.json"
