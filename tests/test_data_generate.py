@@ -253,3 +253,25 @@ def test_config_errors_say_expected_and_received():
         tiny(styles=("nope",))
     with pytest.raises(ConfigError, match=r"unknown fields \['colour'\]"):
         tiny(sampler={"colour": 1})
+
+
+def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling_ones():
+    from types import SimpleNamespace
+
+    from hairbot.data.generate import _moved_strands
+
+    config = tiny()
+    rest = np.zeros((4, 3, 3), np.float32)
+    rest[:, :, 0] = np.linspace(0.0, 0.02, 3)  # four short strands along x, spaced 10 cm in y
+    rest[:, :, 1] = np.arange(4)[:, None] * 0.1
+    displacement = np.zeros((2, 4, 3, 3), np.float16)
+    displacement[0, 1] = 0.01  # strand 1 was moved by an earlier sub-motion (1 cm from rest)...
+    displacement[1, 1] = 0.02  # ...and is still settling
+    displacement[1, 2] = 0.005  # strand 2 was at rest and starts moving: a cascade if far from the comb
+    displacement[1, 0] = 0.005  # strand 0 is moved by the comb, which passes right over it
+    sim = SimpleNamespace(valid=np.array([True, True]), displacement=displacement)
+    tips = np.tile([[0.01, 0.0, 0.0]], (4, 1))  # the comb stays over strand 0, its axis along z
+    axes = np.tile([[0.0, 0.0, 1.0]], (4, 1))
+    moved, far = _moved_strands(config, rest, sim, [0], [1], [tips], [axes], np.array([0.5]))
+    assert moved.tolist() == [3]  # strands 0, 1, 2
+    assert far.tolist() == [1]  # only strand 2: 20 cm from the comb and at rest before

@@ -23,10 +23,12 @@ Filters (`FILTERS`, in order; a candidate is removed by the first that applies a
     no_contact         the hair's force on the comb stayed below min_contact_force_n for the whole sub-motion
     excessive_force    the hair's force on the comb exceeded max_force_n (the safety layer's hair-force limit)
     small_change       fewer than max(1, ceil(min_moved_fraction * S)) strands moved more than moved_m
-    nonlocal_change    more than max_far_moved_fraction * S strands moved although every vertex of theirs was
-                       farther than far_m from the comb's path: a cascade through the gravity scheduling and
-                       inter-strand contacts rather than combing (the paper's dynamics is about the near-motion
-                       region)
+    nonlocal_change    more than max_far_moved_fraction * S strands that were still at rest (never disturbed:
+                       within the gravity threshold of their rest shape) started moving although every vertex
+                       of theirs was farther than far_m from the comb's path: a cascade through the gravity
+                       scheduling and inter-strand contacts rather than combing (the paper's dynamics is about
+                       the near-motion region). Strands the comb moved in an earlier sub-motion and that are
+                       still settling are not a cascade, and do not count.
 Removed candidates stay in the shard, marked (`transitions/reason`); loaders serve the kept ones.
 
 Command line (`hairbot data generate`, see hairbot/commands/data.py):
@@ -118,7 +120,7 @@ class FilterConfig:
     """nonlocal_change: a strand is far from the motion when all its vertices are farther than this from the
     comb's path (its centre line over the sub-motion), m."""
     max_far_moved_fraction: float = 0.25
-    """nonlocal_change: at most this fraction of all strands may move while far from the motion."""
+    """nonlocal_change: at most this fraction of all strands may start moving while far from the motion."""
 
     def validate(self) -> "FilterConfig":
         for name in ("max_stretch", "max_head_penetration_m", "min_contact_force_n", "max_force_n", "moved_m",
@@ -664,22 +666,26 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
 
 
 def _moved_strands(config, rest, sim, before, after, key_tips, key_axes, duration_s) -> tuple[np.ndarray, np.ndarray]:
-    """Per transition: strands that moved more than moved_m, and those of them that stayed farther than far_m
-    from the comb's path (every vertex, before the motion; measured on the moved strands only)."""
+    """Per transition: strands that moved more than moved_m, and those of them that were at rest before it
+    (within the gravity threshold of their rest shape) and stayed farther than far_m from the comb's path
+    (every vertex, before the motion)."""
     f = config.filters
     moved = np.zeros(len(before), np.int64)
     far = np.zeros(len(before), np.int64)
     for t, (a, b) in enumerate(zip(before, after)):
         if not (sim.valid[a] and sim.valid[b]):
             continue
-        xa = rest + sim.displacement[a].astype(np.float32)  # [S, N, 3] m
+        displacement = sim.displacement[a].astype(np.float32)
+        xa = rest + displacement  # [S, N, 3] m
         mask = np.linalg.norm(xa - (rest + sim.displacement[b].astype(np.float32)), axis=-1).max(axis=-1) > f.moved_m
         moved[t] = int(mask.sum())
-        if moved[t]:
+        resting = np.linalg.norm(displacement, axis=-1).max(axis=-1) <= config.sim.gravity_threshold
+        started = mask & resting
+        if started.any():
             motion = Stroke(tips=key_tips[t], axes=key_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
-            d = distance_to_tool_path(xa[mask].reshape(-1, 3), motion, num_poses=2 * config.key_poses,
+            d = distance_to_tool_path(xa[started].reshape(-1, 3), motion, num_poses=2 * config.key_poses,
                                       tool_length_m=config.sim.tool_length)
-            far[t] = int((d.reshape(moved[t], -1).min(axis=1) > f.far_m).sum())
+            far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far
 
 
