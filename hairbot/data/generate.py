@@ -25,10 +25,11 @@ Filters (`FILTERS`, in order; a candidate is removed by the first that applies a
     small_change       fewer than max(1, ceil(min_moved_fraction * S)) strands moved more than moved_m
     nonlocal_change    more than max_far_moved_fraction * S strands that were still at rest (never disturbed:
                        within the gravity threshold of their rest shape) started moving although every vertex
-                       of theirs was farther than far_m from the comb's path: a cascade through the gravity
-                       scheduling and inter-strand contacts rather than combing (the paper's dynamics is about
-                       the near-motion region). Strands the comb moved in an earlier sub-motion and that are
-                       still settling are not a cascade, and do not count.
+                       of theirs was farther than far_m from the comb's path in the stroke so far (from its
+                       start to the end of the sub-motion): a cascade through the gravity scheduling and
+                       inter-strand contacts rather than combing (the paper's dynamics is about the near-motion
+                       region). Strands the comb moved in an earlier sub-motion and that are still settling,
+                       or that their settling neighbours push, are not a cascade and do not count.
 Removed candidates stay in the shard, marked (`transitions/reason`); loaders serve the kept ones.
 
 Command line (`hairbot data generate`, see hairbot/commands/data.py):
@@ -118,7 +119,7 @@ class FilterConfig:
     """small_change: at least max(1, ceil(this * strands)) strands must move."""
     far_m: float = 0.05
     """nonlocal_change: a strand is far from the motion when all its vertices are farther than this from the
-    comb's path (its centre line over the sub-motion), m."""
+    comb's path (its centre line from the stroke's start to the end of the sub-motion), m."""
     max_far_moved_fraction: float = 0.25
     """nonlocal_change: at most this fraction of all strands may start moving while far from the motion."""
 
@@ -607,8 +608,12 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
     max_force = np.array([sim.force[w, a + 1 : b + 1].max() for w, a, b in zip(world, step_start, step_stop)])
     key_tips, key_axes = zip(*(key_poses_from_track(plan.tool_tip[w], plan.tool_axis[w], a, b, config.key_poses)
                                for w, a, b in zip(world, step_start, active_stop)))
-    moved, far_moved = _moved_strands(config, rest, sim, before, after, key_tips, key_axes,
-                                      (active_stop - step_start) * config.sim.dt)
+    # The comb's path so far in its stroke: hair it moved earlier in the stroke may still push its neighbours.
+    stroke_start = plan.stroke_start[j]
+    path_tips, path_axes = zip(*(key_poses_from_track(plan.tool_tip[w], plan.tool_axis[w], a, b, 2 * config.key_poses)
+                                 for w, a, b in zip(world, stroke_start, np.maximum(active_stop, stroke_start))))
+    moved, far_moved = _moved_strands(config, rest, sim, before, after, path_tips, path_axes,
+                                      (np.maximum(active_stop, stroke_start) - stroke_start) * config.sim.dt)
     failed = np.stack([
         ~sim.valid[before] | ~sim.valid[after] | (sim.diverged_step[world] <= step_stop),
         np.maximum(sim.stretch[before], sim.stretch[after]) > f.max_stretch,
@@ -665,10 +670,11 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
     }
 
 
-def _moved_strands(config, rest, sim, before, after, key_tips, key_axes, duration_s) -> tuple[np.ndarray, np.ndarray]:
+def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, duration_s
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Per transition: strands that moved more than moved_m, and those of them that were at rest before it
     (within the gravity threshold of their rest shape) and stayed farther than far_m from the comb's path
-    (every vertex, before the motion)."""
+    (path_tips/axes: its stroke so far; every vertex, before the motion)."""
     f = config.filters
     moved = np.zeros(len(before), np.int64)
     far = np.zeros(len(before), np.int64)
@@ -682,8 +688,8 @@ def _moved_strands(config, rest, sim, before, after, key_tips, key_axes, duratio
         resting = np.linalg.norm(displacement, axis=-1).max(axis=-1) <= config.sim.gravity_threshold
         started = mask & resting
         if started.any():
-            motion = Stroke(tips=key_tips[t], axes=key_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
-            d = distance_to_tool_path(xa[started].reshape(-1, 3), motion, num_poses=2 * config.key_poses,
+            motion = Stroke(tips=path_tips[t], axes=path_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
+            d = distance_to_tool_path(xa[started].reshape(-1, 3), motion, num_poses=4 * config.key_poses,
                                       tool_length_m=config.sim.tool_length)
             far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far
