@@ -69,8 +69,12 @@ class SimConfig:
     tool_length: float = TOOL_LENGTH_M
     gravity_mode: GravityMode = "scheduled"
     """'scheduled': gravity acts on a strand once it was disturbed (the paper's scheduling); 'always'; 'off'."""
-    gravity_threshold: float = 0.002
-    """Displacement from rest, m, of any particle that marks its strand disturbed (turns its gravity on)."""
+    gravity_threshold: float = 0.005
+    """Displacement from rest, m, of any particle that marks its strand disturbed (turns its gravity on). The
+    paper gives no value; ours is the paper's particle radius. At 2 mm the nudges a strand gets from its
+    disturbed neighbours turned its gravity on, it sagged from its (non-equilibrium) rest shape and nudged
+    the next ones: in a CPU dataset run (long_straight_middle, 200 strands) 24 of 40 candidate transitions
+    were such head-wide cascades, 11 at 5 mm."""
     rest_speed: float = 0.001
     """Particles of strands without gravity that end a substep slower than this, m/s, stop (ours: the static
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
