@@ -66,6 +66,9 @@ class BatchedHairScene:
         # to compile on an H100 and there are no contacts to find.
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.arm_qpos_adr = np.array([self.mj_model.joint(j).qposadr[0] for j in ARM_JOINTS])
+        if self.mj_model.nu != len(ARM_JOINTS):  # step() writes the arm targets as the whole control vector
+            raise ConfigError(f"the combing scene must have the arm's {len(ARM_JOINTS)} position actuators only, "
+                              f"found {self.mj_model.nu}")
         self._tip_site = self.mj_model.site(TOOL_TIP_SITE).id
         head = self.mj_model.body(HEAD_BODY).id
         T_world_head = np.eye(4)
@@ -101,9 +104,7 @@ class BatchedHairScene:
         qpos[:, self.arm_qpos_adr] = np.broadcast_to(q, (self.worlds, 6))
         self.data.qpos.assign(qpos)
         self.data.qvel.zero_()
-        ctrl = self.data.ctrl.numpy()
-        ctrl[:, :6] = np.broadcast_to(q, (self.worlds, 6))
-        self.data.ctrl.assign(ctrl)
+        self.data.ctrl.assign(np.broadcast_to(q, (self.worlds, 6)).astype(np.float32))
         with wp.ScopedDevice(self.device):
             mjw.kinematics(self.model, self.data)
         tip, axis = self.tool_pose()
@@ -111,10 +112,8 @@ class BatchedHairScene:
 
     def step(self, arm_targets: np.ndarray | None = None) -> None:
         """One MuJoCo Warp step of every world (position targets [B, 6], if given), then the hair."""
-        if arm_targets is not None:
-            ctrl = self.data.ctrl.numpy()
-            ctrl[:, :6] = arm_targets
-            self.data.ctrl.assign(ctrl)
+        if arm_targets is not None:  # host -> device only: no read-back (a device sync) per step
+            self.data.ctrl.assign(np.broadcast_to(arm_targets, (self.worlds, 6)).astype(np.float32))
         with wp.ScopedDevice(self.device):
             mjw.step(self.model, self.data)
         self._read_comb()
