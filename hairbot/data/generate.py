@@ -610,10 +610,11 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
                                for w, a, b in zip(world, step_start, active_stop)))
     # The comb's path so far in its stroke: hair it moved earlier in the stroke may still push its neighbours.
     stroke_start = plan.stroke_start[j]
+    path_stop = np.maximum(active_stop, stroke_start)
     path_tips, path_axes = zip(*(key_poses_from_track(plan.tool_tip[w], plan.tool_axis[w], a, b, 2 * config.key_poses)
-                                 for w, a, b in zip(world, stroke_start, np.maximum(active_stop, stroke_start))))
+                                 for w, a, b in zip(world, stroke_start, path_stop)))
     moved, far_moved = _moved_strands(config, rest, sim, before, after, path_tips, path_axes,
-                                      (np.maximum(active_stop, stroke_start) - stroke_start) * config.sim.dt)
+                                      (path_stop - stroke_start) * config.sim.dt)
     failed = np.stack([
         ~sim.valid[before] | ~sim.valid[after] | (sim.diverged_step[world] <= step_stop),
         np.maximum(sim.stretch[before], sim.stretch[after]) > f.max_stretch,

@@ -104,16 +104,21 @@ class BatchedHairScene:
         qpos[:, self.arm_qpos_adr] = np.broadcast_to(q, (self.worlds, 6))
         self.data.qpos.assign(qpos)
         self.data.qvel.zero_()
-        self.data.ctrl.assign(np.broadcast_to(q, (self.worlds, 6)).astype(np.float32))
+        self._set_arm_targets(q)
         with wp.ScopedDevice(self.device):
             mjw.kinematics(self.model, self.data)
         tip, axis = self.tool_pose()
         self.solver.set_tool(tip, axis, active=True, teleport=True)
 
+    def _set_arm_targets(self, q: np.ndarray) -> None:
+        """Position targets [B, 6] or [6] rad as the whole control vector: host -> device only, no read-back
+        (a device sync) per step."""
+        self.data.ctrl.assign(np.broadcast_to(q, (self.worlds, 6)).astype(np.float32))
+
     def step(self, arm_targets: np.ndarray | None = None) -> None:
         """One MuJoCo Warp step of every world (position targets [B, 6], if given), then the hair."""
-        if arm_targets is not None:  # host -> device only: no read-back (a device sync) per step
-            self.data.ctrl.assign(np.broadcast_to(arm_targets, (self.worlds, 6)).astype(np.float32))
+        if arm_targets is not None:
+            self._set_arm_targets(arm_targets)
         with wp.ScopedDevice(self.device):
             mjw.step(self.model, self.data)
         self._read_comb()

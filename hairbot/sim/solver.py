@@ -233,6 +233,7 @@ class HairSolver:
             self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
+        self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
 
@@ -304,20 +305,6 @@ class HairSolver:
         h = cfg.substep_dt
         dev = self.device
         self.tool_impulse.zero_()
-        params = kernels.StrandSolveParams()
-        params.stretch_iterations = cfg.stretch_iterations
-        params.bending_iterations = cfg.bending_iterations
-        params.twist_iterations = cfg.twist_iterations
-        params.alpha_stretch = cfg.stretch_compliance / h**2
-        params.alpha_bend = cfg.bending_compliance / h**2
-        params.alpha_twist = cfg.twist_compliance / h**2
-        params.relax = cfg.relaxation
-        params.radius = cfg.particle_radius
-        params.dt = h
-        params.inextensible = int(cfg.stretch_compliance == 0.0)
-        params.slip_stretch = cfg.tool_slip_stretch
-        params.mass_scale = cfg.force_linear_density / cfg.linear_density
-        params.rest_speed = cfg.rest_speed
         lam_s, lam_b, lam_t = self.lam
         lanes = self.lanes_per_strand
 
@@ -342,7 +329,7 @@ class HairSolver:
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
                               self.rest_twist, self.twist_gap, self.gravity_on, lam_s, lam_b, lam_t,
                               self.head_collider, self.tool_collider, self.tool_active, self.poses, self.contacts,
-                              self.tool_impulse, params, N, S, lanes])
+                              self.tool_impulse, self._strand_params, N, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    cfg.gravity_threshold, N, S)
@@ -424,6 +411,26 @@ class HairSolver:
 
 
 # ------------------------------------------------------------------------------------------- validation
+def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
+    """The per-strand constraint solve's constants (built once: the config does not change)."""
+    h = cfg.substep_dt
+    params = kernels.StrandSolveParams()
+    params.stretch_iterations = cfg.stretch_iterations
+    params.bending_iterations = cfg.bending_iterations
+    params.twist_iterations = cfg.twist_iterations
+    params.alpha_stretch = cfg.stretch_compliance / h**2
+    params.alpha_bend = cfg.bending_compliance / h**2
+    params.alpha_twist = cfg.twist_compliance / h**2
+    params.relax = cfg.relaxation
+    params.radius = cfg.particle_radius
+    params.dt = h
+    params.inextensible = int(cfg.stretch_compliance == 0.0)
+    params.slip_stretch = cfg.tool_slip_stretch
+    params.mass_scale = cfg.force_linear_density / cfg.linear_density
+    params.rest_speed = cfg.rest_speed
+    return params
+
+
 def _check_positions(rest_positions: np.ndarray) -> np.ndarray:
     rest = np.asarray(rest_positions, dtype=np.float64)
     if rest.ndim == 3:
