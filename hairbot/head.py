@@ -190,7 +190,9 @@ class HeadModel:
         return out
 
     def sdf_gradient(self, points: np.ndarray, eps: float = 5e-4) -> np.ndarray:
-        """Central-difference gradient of `sdf`, normalised (the outward surface normal near the surface)."""
+        """Central-difference gradient of `sdf`, normalised (the outward surface normal near the surface). The
+        trilinear field's gradient jumps at cell faces and the mesh it was computed from is faceted: an eps of a
+        few voxels gives the normal of the surface smoothed over that scale."""
         p = np.asarray(points, dtype=np.float64)
         grad = np.stack(
             [self.sdf(p + eps * e) - self.sdf(p - eps * e) for e in np.eye(3)], axis=-1

@@ -143,6 +143,24 @@ def scalp_path(
     return surface + normals * offset, normals
 
 
+STROKE_SMOOTHING_DEGREE = 4
+"""Degree of the polynomial (in the arc parameter) fitted to a scalp stroke's surface points and normals."""
+
+
+def _smooth_along(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Least-squares polynomial fit of values [T, 3] over the parameter t [T] (degree
+    `STROKE_SMOOTHING_DEGREE`, fewer for short paths): the head's surface and normals, sampled from a faceted
+    mesh on a 2.5 mm grid, jitter by degrees from one 3 mm pose to the next; the tool axes follow the normals,
+    and the arm's jerk limit turned that jitter into strokes run 4x slower than commanded. The head is smooth
+    at the stroke's scale (<= 12 cm of a ~9 cm radius cranium), so the fit stays within a fraction of a mm."""
+    degree = min(STROKE_SMOOTHING_DEGREE, len(t) - 1)
+    if degree < 2:
+        return values
+    basis = np.polynomial.legendre.legvander(2.0 * (t - t[0]) / max(t[-1] - t[0], 1e-12) - 1.0, degree)
+    coef, *_ = np.linalg.lstsq(basis, values, rcond=None)
+    return basis @ coef
+
+
 def scalp_stroke(
     head: "HeadModel",
     start_direction: np.ndarray,
@@ -165,7 +183,10 @@ def scalp_stroke(
         dirs = np.repeat(a[None], poses, axis=0)
     else:
         dirs = (np.sin((1 - t) * omega) * a + np.sin(t * omega) * b) / np.sin(omega)
-    tips, normals = scalp_path(dirs, head, depth)
+    surface, normals = scalp_path(dirs, head, 0.0)
+    surface, normals = _smooth_along(surface, t[:, 0]), _smooth_along(normals, t[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    tips = surface + normals * depth
     tips = np.concatenate([tips[:1] + normals[:1] * approach, tips, tips[-1:] + normals[-1:] * approach])
     axes = np.concatenate([normals[:1], normals, normals[-1:]])
     return Stroke.from_tips(tips, axes, speed_m_s)

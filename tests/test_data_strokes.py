@@ -80,11 +80,34 @@ def test_arm_track_is_slower_than_the_commanded_stroke_but_follows_it(hair, samp
     np.testing.assert_array_equal(s.stroke.tips, arm.stroke.tips)  # same candidate, same checks
     assert s.params["duration_s"] <= arm.params["duration_s"]
     assert math.isclose(s.params["duration_s"], math.ceil(s.stroke.duration_s / DT - 1e-9) * DT)
-    # The arm follows the commanded path; the IK's C2 spline through the poses rounds the corners between
-    # the approach, the comb path and the lift-off by up to ~1 cm.
+    # The arm follows the commanded path, corners included (it stops at the put-down and the lift-off).
     dense = s.stroke.at(np.linspace(0, s.stroke.duration_s, 2000))[0]
     gap = np.linalg.norm(arm.tool_tips[:, None] - dense[None], axis=-1).min(axis=1)
-    assert np.median(gap) < 1e-3 and gap.max() < 0.015
+    assert np.median(gap) < 1e-3 and gap.max() < 3e-3
+
+
+def test_the_arm_stops_at_a_scalp_stroke_corners_and_keeps_the_comb_attitude_along_it(sampled):
+    from hairbot.robot.plan import stroke_corners
+
+    head = default_head()
+    for s in sampled[:3]:
+        tips, axes = s.stroke.tips, s.stroke.axes
+        # Cut at the put-down (pose 1) and the lift-off (pose T-2), where the path turns by ~90 degrees.
+        assert stroke_corners(tips, math.radians(30.0)) == [0, 1, len(tips) - 2, len(tips) - 1]
+        checked = check_stroke(s.stroke)
+        rows = checked.segment("stroke")
+        rest = np.abs(checked.trajectory.qd[rows]).max(axis=1) < 1e-9
+        rest_tips = checked.tool_tip_head[rows][rest]
+        for corner in (1, len(tips) - 2):
+            assert np.linalg.norm(rest_tips - tips[corner], axis=1).min() < 1e-3
+        # Smooth axes: the lean is carried along the path, so the axis turns no faster than the normal does,
+        # and no pose-to-pose jitter survives the fit of the surface (third differences of the raw head normals
+        # along these 3 mm steps reach 0.02-0.07).
+        arc, normals = axes[1:-1], head.sdf_gradient(tips[1:-1], eps=0.01)
+        turn = np.arccos(np.clip((arc[1:] * arc[:-1]).sum(-1), -1, 1))
+        normal_turn = np.arccos(np.clip((normals[1:] * normals[:-1]).sum(-1), -1, 1))
+        assert turn.sum() < 1.5 * normal_turn.sum() + math.radians(2.0)
+        assert np.linalg.norm(np.diff(arc, 3, axis=0), axis=1).max() < 0.01
 
 
 def test_kinds_follow_the_flow(hair):

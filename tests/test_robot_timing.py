@@ -121,6 +121,10 @@ def test_concatenate_labels_and_joins_segments():
     np.testing.assert_allclose(np.diff(tr.t), DT)
     with pytest.raises(TimingError):
         concatenate([("out", *a), ("bad", *a)], 100.0)
+    # Consecutive pieces with one label are one segment (a stroke cut at its corners).
+    tr = concatenate([("out", *a), ("back", *b), ("back", *a)], 100.0)
+    assert [(s.label, s.start) for s in tr.segments] == [("out", 0), ("back", len(a[0]))]
+    assert tr.segments[-1].stop == len(tr) == len(a[0]) * 2 + len(b[0]) - 2
 
 
 def test_planned_stroke_respects_timing_limits_at_every_sample():

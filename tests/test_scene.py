@@ -20,7 +20,7 @@ def hair():
 
 
 def short_stroke(scene: HairScene):
-    return scalp_stroke(scene.solver.head, [0.55, 0.35, 1.0], [0.55, -0.35, 1.0], poses=5)
+    return scalp_stroke(scene.solver.head, [0.55, 0.6, 1.0], [0.55, -0.6, 1.0], poses=5)
 
 
 def execute(hair, **safety):

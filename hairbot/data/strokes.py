@@ -342,14 +342,20 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def _lean(normals: np.ndarray, tilt: float, azimuth: float) -> np.ndarray:
-    """Tool axes: each outward normal leaned by `tilt` toward +z (projected on its tangent plane) turned by
-    `azimuth` about the normal. normals [T, 3] unit -> [T, 3] unit. Where +z is along the normal (the crown),
-    the lean goes toward +y."""
+    """Tool axes: each outward normal leaned by `tilt` toward a tangent direction carried along the path.
+    normals [T, 3] unit -> [T, 3] unit.
+
+    At the first pose the lean points toward +z projected on the tangent plane (toward +y on the crown, where
+    that projection vanishes), turned by `azimuth` about the normal; every later pose takes the previous lean
+    direction projected on its own tangent plane (discrete parallel transport). So the comb keeps its attitude
+    to the path, as a hand holds it: re-aiming at +z at every pose would swing the lean half a turn where a
+    stroke crosses the crown, and the wrist with it (several-fold slower strokes under the jerk limits)."""
     out = np.empty_like(normals)
+    d = _tangential(_UP, normals[0])
+    if d is None:
+        d = _tangential(np.array([0.0, 1.0, 0.0]), normals[0])
+    d = _rotate(d, normals[0], azimuth)
     for k, n in enumerate(normals):
-        up = _tangential(_UP, n)
-        if up is None:
-            up = _tangential(np.array([0.0, 1.0, 0.0]), n)
-        d = _rotate(up, n, azimuth)
+        d = _tangential(d, n) if _tangential(d, n) is not None else d
         out[k] = math.cos(tilt) * n + math.sin(tilt) * d
     return out

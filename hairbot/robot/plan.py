@@ -6,10 +6,11 @@ A planned trajectory has four rest-to-rest parts (`JointTrajectory.segments` lab
               pre-stroke pose: the stroke's first tool pose backed off `approach_m` along its axis
     descent   Cartesian, along the tool axis onto the first stroke pose, at `approach_speed_m_s`
     stroke    the stroke's poses at the stroke's own timing (`Stroke.times`, i.e. its duration), with a
-              jerk-limited start and stop
+              jerk-limited start and stop; where its path turns by more than `corner_deg` (a scalp stroke's
+              put-down and lift-off along the normal) it is cut into pieces, each from rest to rest
     retreat   Cartesian, back off `approach_m` along the last pose's axis
 
-The arm stops between parts (the tool path has corners there). IK (`ik.StrokeIK`) tracks all Cartesian
+The arm stops between parts and pieces (the tool path has corners there). IK (`ik.StrokeIK`) tracks all Cartesian
 sub-targets from the start configuration; timing (`timing`) is Ruckig; then every safety rule (`safety`) runs
 on the sampled result, together with three planning checks: the IK residuals and how far the sampled tool tip
 strays from the commanded Cartesian path (`path_tracking`). `plan_stroke` raises `UnreachablePose` when IK
@@ -57,6 +58,8 @@ class PlanConfig:
     the safety layer's near-head distance, so the faster free-space move ends away from the head)."""
     approach_speed_m_s: float = 0.08
     """Tip speed of the descent and the retreat."""
+    corner_deg: float = 30.0
+    """The arm stops at a stroke pose where the tip path turns by more than this (`stroke_corners`)."""
     tracking_tolerance_m: float = 0.002
     """The sampled tool tip may stray at most this far from the commanded Cartesian path."""
     fit_speed_cap: bool = True
@@ -73,6 +76,8 @@ class PlanConfig:
         if not (math.isfinite(self.approach_speed_m_s) and 0.0 < self.approach_speed_m_s <= 0.15):
             raise ConfigError(f"PlanConfig.approach_speed_m_s: expected in (0, 0.15] m/s, got "
                               f"{self.approach_speed_m_s}")
+        if not (math.isfinite(self.corner_deg) and 0.0 < self.corner_deg < 180.0):
+            raise ConfigError(f"PlanConfig.corner_deg: expected in (0, 180) degrees, got {self.corner_deg}")
         if not (math.isfinite(self.tracking_tolerance_m) and self.tracking_tolerance_m > 0):
             raise ConfigError(f"PlanConfig.tracking_tolerance_m: expected > 0, got {self.tracking_tolerance_m}")
 
@@ -185,35 +190,32 @@ class StrokePlanner:
             raise ConfigError(f"plan_stroke: expected q_start as 6 finite joint angles (rad), got {q_start!r}")
         t0 = time.perf_counter()
 
-        # Cartesian path: approach pose -> descent -> stroke -> retreat (head frame).
+        # Cartesian path (head frame) as rest-to-rest pieces: descent, the stroke cut at its corners, retreat.
         tips, axes, times = stroke.tips, stroke.axes, stroke.times
         pre = tips[0] + cfg.approach_m * axes[0]
         post = tips[-1] + cfg.approach_m * axes[-1]
         step, angle = cfg.ik.max_step_m, cfg.ik.max_step_rad
-        # Straight moves along the tool axis need fewer IK sub-targets than the curved stroke.
-        d_tips, d_axes, _, _ = interpolate_poses(np.stack([pre, tips[0]]), np.stack([axes[0], axes[0]]), 2 * step,
-                                                 angle)
-        s_tips, s_axes, s_key, s_tau = interpolate_poses(tips, axes, step, angle, times=times, smooth=True)
-        r_tips, r_axes, _, _ = interpolate_poses(np.stack([tips[-1], post]), np.stack([axes[-1], axes[-1]]),
-                                                 2 * step, angle)
-        s_tau = s_tau - s_tau[0]  # the stroke's own clock at every stroke sub-target
-        all_tips = np.concatenate([d_tips, s_tips[1:], r_tips[1:]])
-        all_axes = np.concatenate([d_axes, s_axes[1:], r_axes[1:]])
-        key = np.concatenate([np.zeros(len(d_tips), int), s_key[1:], np.full(len(r_tips) - 1, len(tips) - 1)])
-        d_tau = np.linalg.norm(d_tips - d_tips[0], axis=1)  # metres along the axis
-        r_tau = np.linalg.norm(r_tips - r_tips[0], axis=1)
-        dt_nominal = np.concatenate([
-            [0.0], np.diff(d_tau) / cfg.approach_speed_m_s, np.diff(s_tau), np.diff(r_tau) / cfg.approach_speed_m_s,
-        ])
-        n_d, n_s = len(d_tips), len(s_tips)
-        bounds = {"descent": (0, n_d), "stroke": (n_d - 1, n_d - 1 + n_s), "retreat": (n_d + n_s - 2, len(all_tips))}
+        pieces = [_straight_piece("descent", pre, tips[0], axes[0], 0, step, angle, cfg.approach_speed_m_s)]
+        cuts = stroke_corners(tips, math.radians(cfg.corner_deg))
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            p_tips, p_axes, p_key, p_tau = interpolate_poses(tips[a:b + 1], axes[a:b + 1], step, angle,
+                                                             times=times[a:b + 1], smooth=True)
+            pieces.append(_Piece("stroke", p_tips, p_axes, p_key + a, p_tau - p_tau[0], 1.0))
+        pieces.append(_straight_piece("retreat", tips[-1], post, axes[-1], len(tips) - 1, step, angle,
+                                      cfg.approach_speed_m_s))
+        # One list of IK sub-targets; consecutive pieces share their end pose.
+        all_tips = np.concatenate([pieces[0].tips] + [p.tips[1:] for p in pieces[1:]])
+        all_axes = np.concatenate([pieces[0].axes] + [p.axes[1:] for p in pieces[1:]])
+        key = np.concatenate([pieces[0].key] + [p.key[1:] for p in pieces[1:]])
+        dt_nominal = np.concatenate([[0.0]] + [np.diff(p.tau) / p.speed for p in pieces])
+        starts = np.cumsum([0] + [len(p.tips) - 1 for p in pieces])  # piece i: sub-targets starts[i] .. starts[i+1]
 
         # IK.
         try:
             ik = self.ik.solve(q_start, all_tips, all_axes, dt_nominal, key)
         except UnreachablePose as exc:
-            raise UnreachablePose(exc.index, exc.residual, _phase_of(exc, bounds, key) + str(exc).split(": ", 1)[-1]
-                                  ) from None
+            raise UnreachablePose(exc.index, exc.residual,
+                                  _phase_of(exc, pieces, starts, key) + str(exc).split(": ", 1)[-1]) from None
         t1 = time.perf_counter()
 
         # Timing.
@@ -222,16 +224,19 @@ class StrokePlanner:
         stroke_limits = tc.stroke_limits()
         free_limits = tc.free_space_limits()
         parts = []
+        piece_info: dict[str, list[dict]] = {}
         timing_info = {}
         if np.abs(ik.q[0] - q_start).max() > 1e-9:
             approach, timing_info["approach"] = self._approach_move(q_start, ik.q[0], free_limits, dt)
             parts.append(("approach", *approach))
-        for label, tau, speed in (("descent", d_tau, cfg.approach_speed_m_s), ("stroke", s_tau, 1.0),
-                                  ("retreat", r_tau, cfg.approach_speed_m_s)):
-            a, b = bounds[label]
-            *move, timing_info[label] = time_path(ik.q[a:b], tau, speed, tc.ramp_s, stroke_limits, dt,
-                                                  speed_ratio=lambda qq: self._speed_cap_ratio(qq, dt))
-            parts.append((label, *move))
+        for i, p in enumerate(pieces):
+            *move, info = time_path(ik.q[starts[i]:starts[i + 1] + 1], p.tau, p.speed, tc.ramp_s, stroke_limits, dt,
+                                    speed_ratio=lambda qq: self._speed_cap_ratio(qq, dt))
+            parts.append((p.label, *move))
+            piece_info.setdefault(p.label, []).append(info)
+        for label, infos in piece_info.items():
+            slowest = max(infos, key=lambda d: d["stretch"])
+            timing_info[label] = slowest if len(infos) == 1 else {**slowest, "pieces": infos}
         traj = concatenate(parts, tc.rate_hz)
         check_limits = stroke_limits if tc.limit_scale >= tc.free_space_scale else free_limits
         verify_limits(traj.q, traj.qd, traj.qdd, check_limits, dt)
@@ -268,18 +273,52 @@ class StrokePlanner:
         return result
 
 
-def _phase_of(exc: UnreachablePose, bounds: dict, key: np.ndarray) -> str:
+@dataclass(frozen=True)
+class _Piece:
+    """One rest-to-rest Cartesian piece of a plan: IK sub-targets and their path parameter (metres along the
+    axis for a descent or retreat, the stroke's own clock for a stroke piece) run at `speed` units per second."""
+
+    label: str
+    tips: np.ndarray  # [M, 3] m, head frame
+    axes: np.ndarray  # [M, 3] unit
+    key: np.ndarray  # [M] the stroke pose each sub-target leads to
+    tau: np.ndarray  # [M] from 0
+    speed: float
+
+
+def _straight_piece(label: str, start: np.ndarray, end: np.ndarray, axis: np.ndarray, key: int, step: float,
+                    angle: float, speed_m_s: float) -> _Piece:
+    """A straight move of the tip at a fixed axis (along the axis needs fewer IK sub-targets than a curve)."""
+    tips, axes, _, _ = interpolate_poses(np.stack([start, end]), np.stack([axis, axis]), 2 * step, angle)
+    return _Piece(label, tips, axes, np.full(len(tips), key), np.linalg.norm(tips - tips[0], axis=1), speed_m_s)
+
+
+def stroke_corners(tips: np.ndarray, max_turn_rad: float) -> list[int]:
+    """Pose indices at which a stroke is cut into rest-to-rest pieces: both ends and every pose where the tip
+    path turns by more than `max_turn_rad` (e.g. where a scalp stroke's put-down along the normal meets its
+    arc). A spline through such a corner bulges out and turns the joints back and forth; the jerk limit then
+    slows the whole stroke several-fold, while stopping at the corner costs one short ramp."""
+    d = np.diff(np.asarray(tips, dtype=np.float64), axis=0)
+    n = np.linalg.norm(d, axis=1)
+    cuts = [0]
+    for k in range(1, len(tips) - 1):
+        if n[k - 1] > 1e-9 and n[k] > 1e-9:
+            turn = math.acos(float(np.clip(d[k - 1] @ d[k] / (n[k - 1] * n[k]), -1.0, 1.0)))
+            if turn > max_turn_rad:
+                cuts.append(k)
+    return cuts + [len(tips) - 1]
+
+
+def _phase_of(exc: UnreachablePose, pieces: list[_Piece], starts: np.ndarray, key: np.ndarray) -> str:
     """'while ...: ' naming the part of the plan in which IK failed (from the sub-target index, when known)."""
     i = getattr(exc, "sub_target", None)
     if i is None:
         return ""
     if i == 0:
         return "reaching the pre-stroke pose (pose 0 backed off along its axis) from the start configuration: "
-    if i < bounds["descent"][1]:
-        return "descending onto pose 0: "
-    if i < bounds["stroke"][1]:
-        return f"tracking the stroke toward pose {key[i]}: "
-    return f"retreating from pose {key[i]}: "
+    label = pieces[min(int(np.searchsorted(starts, i, side="left")) - 1, len(pieces) - 1)].label
+    return {"descent": "descending onto pose 0: ", "stroke": f"tracking the stroke toward pose {key[i]}: "}.get(
+        label, f"retreating from pose {key[i]}: ")
 
 
 def _tracking_check(traj: JointTrajectory, tip_h: np.ndarray, path: np.ndarray, tol: float) -> CheckResult:

@@ -331,7 +331,7 @@ def verify_limits(
 
 def concatenate(parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], rate_hz: float) -> JointTrajectory:
     """Join rest-to-rest pieces (label, q, qd, qdd), each including both end samples; the shared samples at the
-    joints (equal configurations at rest) are kept once."""
+    joints (equal configurations at rest) are kept once. Consecutive pieces with one label form one segment."""
     qs, vs, accs, segments = [], [], [], []
     start = 0
     for n, (label, q, qd, qdd) in enumerate(parts):
@@ -343,7 +343,10 @@ def concatenate(parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], rat
         vs.append(qd)
         accs.append(qdd)
         stop = start + len(q)
-        segments.append(Segment(label=label, start=start, stop=stop))
+        if segments and segments[-1].label == label:
+            segments[-1] = Segment(label=label, start=segments[-1].start, stop=stop)
+        else:
+            segments.append(Segment(label=label, start=start, stop=stop))
         start = stop
     q = np.concatenate(qs)
     return JointTrajectory(t=np.arange(len(q)) / rate_hz, q=q, qd=np.concatenate(vs), qdd=np.concatenate(accs),
