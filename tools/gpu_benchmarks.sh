@@ -2,19 +2,23 @@
 # Every GPU figure of BENCHMARKS.md in one run, most important first; each step has its own time limit so a
 # slow one cannot starve the rest, and each writes its JSON as soon as it has it.
 #
-#   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE]        # DEVICE defaults to cuda:0
+#   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE [STEP ...]]   # DEVICE defaults to cuda:0; STEPs: some of
+#                                                                # sim cuda_tests metrics scene datagen (all)
 #
 # At most 9 minutes (the limits add up to 540 s), to fit one 10-minute device call with the wheel install; on
 # a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth dynamics in ~10 s.
 set -u
 out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
 device=${2:-cuda:0}
+shift $(( $# < 2 ? $# : 2 ))
+steps=" ${*:-sim cuda_tests metrics scene datagen} "
 mkdir -p "$out"
 py=${PYTHON:-python3}
 
 step() {  # step NAME SECONDS COMMAND...: run, keep its output in OUT_DIR/NAME.txt, show the tail
     local name=$1 limit=$2
     shift 2
+    [[ $steps == *" $name "* ]] || return 0
     echo "== $name (limit ${limit} s): $*"
     timeout "$limit" "$@" >"$out/$name.txt" 2>&1
     echo "   exit $? ; last lines:"
