@@ -204,3 +204,25 @@ def test_slow_strands_without_gravity_come_to_rest_and_falling_ones_do_not():
     # gravity on: a strand starting from rest must fall although it starts slower than rest_speed
     falling = HairSolver(hair, config(), device="cpu")
     assert np.abs(run(falling, 5) - hair).max() > 1e-4
+
+
+def test_head_slack_bounds_hold_against_brute_force_samples_of_the_distance_grid():
+    """A particle within its slack skips the head's distance field: sound only if the sampled distance changes
+    no faster than the Lipschitz bound, and points outside the grid are at least the boundary clearance away."""
+    from hairbot.sim.solver import _distance_grid_bounds
+
+    head = default_head()
+    lipschitz, boundary = _distance_grid_bounds(head.sdf_grid, head.voxel)
+    assert lipschitz >= np.sqrt(3.0) and boundary > 0.0
+    rng = np.random.default_rng(0)
+    lo, hi = head.origin, head.origin + head.voxel * (np.array(head.sdf_grid.shape) - 1)
+    a = rng.uniform(lo, hi, (20000, 3))
+    b = np.clip(a + rng.normal(0.0, 0.004, a.shape), lo, hi)
+    change = np.abs(head.sdf(a) - head.sdf(b))
+    assert (change <= lipschitz * np.linalg.norm(a - b, axis=1) + 1e-9).all()
+    g = head.sdf_grid
+    for face in (g[0], g[-1], g[:, 0], g[:, -1], g[:, :, 0], g[:, :, -1]):
+        assert face.min() >= boundary
+    # Steep grids (not exact distances) get a larger bound.
+    steep, _ = _distance_grid_bounds(3.0 * g, head.voxel)
+    assert steep == pytest.approx(3.0 * lipschitz)

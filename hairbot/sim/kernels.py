@@ -236,6 +236,9 @@ def project_angle(
 class HeadCollider:
     sdf: wp.array3d(dtype=float)
     margin: wp.array(dtype=float)  # per particle: contact distance to the head, m (see HairSolver)
+    slack: wp.array(dtype=float)  # per particle, this substep: how far it may move from x_start untouched, m
+    lipschitz: float  # bound on the sampled distance's gradient norm (sqrt(3) x the grid's steepest step)
+    boundary_clearance: float  # least distance on the grid's boundary (points outside are at least this far)
     origin: wp.vec3
     inv_voxel: float
     friction: float
@@ -259,6 +262,7 @@ class ContactRecord:
     kind: wp.array(dtype=int)  # CONTACT_HEAD or CONTACT_TOOL: the last collider touched
 
 
+HEAD_SLACK_ROUNDING = wp.constant(1.0e-5)  # m, covers float32 rounding of the sampled distance
 CONTACT_HEAD = wp.constant(1)
 CONTACT_TOOL = wp.constant(2)
 
@@ -273,15 +277,29 @@ def record_contact(rec: ContactRecord, p: int, n: wp.vec3, depth: float, vel: wp
 
 
 @wp.func
-def head_contact(xp: wp.vec3, head: HeadCollider, pose: wp.transform, radius: float):
-    """Outward normal (world) and depth by which a particle of `radius` at xp overlaps the head (depth <= 0:
-    no contact)."""
+def head_contact(xp: wp.vec3, xs: wp.vec3, head: HeadCollider, pose: wp.transform, p: int):
+    """Outward normal (world) and depth by which particle p at xp (xs at the substep start) overlaps the head
+    by more than its margin (depth <= 0: no contact). A particle still within its slack of xs is known to be
+    clear (`head_slack`) and skips the distance field."""
+    if wp.length(xp - xs) < head.slack[p]:
+        return wp.vec3(0.0, 0.0, 0.0), 0.0
+    radius = head.margin[p]
     s = sdf_sample(head.sdf, head.origin, head.inv_voxel, wp.transform_point(wp.transform_inverse(pose), xp))
     grad = wp.vec3(s[0], s[1], s[2])
     gl = wp.length(grad)
     if s[3] >= radius or gl < EPS:
         return wp.vec3(0.0, 0.0, 0.0), 0.0
     return wp.transform_vector(pose, grad / gl), radius - s[3]
+
+
+@wp.func
+def head_slack(xs: wp.vec3, head: HeadCollider, pose: wp.transform, p: int) -> float:
+    """How far particle p may move from its substep-start position xs before it can touch the head (this
+    substep's pose): its clearance beyond the margin over the distance field's Lipschitz bound (a point
+    outside the grid is at least the boundary's clearance away). Most of a long hairstyle is centimetres off
+    the scalp, so most contact checks of the 20 iterations end here instead of in 8 grid reads."""
+    s = sdf_sample(head.sdf, head.origin, head.inv_voxel, wp.transform_point(wp.transform_inverse(pose), xs))
+    return (wp.min(s[3], head.boundary_clearance) - head.margin[p]) / head.lipschitz - HEAD_SLACK_ROUNDING
 
 
 @wp.func
@@ -294,16 +312,16 @@ def head_velocity(xp: wp.vec3, pose: wp.transform, pose_prev: wp.transform, inv_
 @wp.func
 def collide_head(
     x: wp.array(dtype=wp.vec3),
+    x_start: wp.array(dtype=wp.vec3),
     p: int,
     head: HeadCollider,
     pose: wp.transform,
     pose_prev: wp.transform,
-    radius: float,
     inv_dt: float,
     rec: ContactRecord,
 ):
     xp = x[p]
-    n, depth = head_contact(xp, head, pose, radius)
+    n, depth = head_contact(xp, x_start[p], head, pose, p)
     if depth > 0.0:
         x[p] = xp + n * depth
         record_contact(rec, p, n, depth, head_velocity(xp, pose, pose_prev, inv_dt), head.friction, CONTACT_HEAD)
@@ -624,13 +642,14 @@ def follow_the_leader(
             continue
         rest = rest_length[p - 1]
         cur = at_length(prev, cur, rest)
+        xs = x_start[p]
         if active:
-            target, n, c, hit = tool_contact(cur, x_start[p], tool, tip0, axis0, tip1, axis1, radius)
+            target, n, c, hit = tool_contact(cur, xs, tool, tip0, axis0, tip1, axis1, radius)
             if hit:
                 vel = tool_velocity(c, tip0, axis0, tip1, axis1, inv_dt)
                 record_contact(rec, p, n, wp.length(target - cur), vel, tool.friction, CONTACT_TOOL)
                 cur = target
-                hn, hd = head_contact(cur, head, pose, head.margin[p])
+                hn, hd = head_contact(cur, xs, head, pose, p)
                 if hd > 0.0:
                     record_contact(rec, p, hn, hd, head_velocity(cur, pose, pose_prev, inv_dt), head.friction,
                                    CONTACT_HEAD)
@@ -640,7 +659,7 @@ def follow_the_leader(
         # Alternating projections onto "outside the head" and "at rest length": near the surface they
         # converge to a point satisfying both; the head has the last word.
         for k in range(4):
-            hn, hd = head_contact(cur, head, pose, head.margin[p])
+            hn, hd = head_contact(cur, xs, head, pose, p)
             if hd <= 0.0:
                 break
             record_contact(rec, p, hn, hd, head_velocity(cur, pose, pose_prev, inv_dt), head.friction, CONTACT_HEAD)
@@ -734,6 +753,10 @@ def solve_strands(
     axis0 = poses.axis0[w]
     tip1 = poses.tip1[w]
     axis1 = poses.axis1[w]
+    for i in range(lane, N, lanes):
+        p = base + i
+        head.slack[p] = head_slack(x_start[p], head, pose, p)
+    strand_barrier()  # the follow-the-leader lane reads every particle's slack
     iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
     for it in range(iterations):
         if it < params.bending_iterations:
@@ -754,7 +777,7 @@ def solve_strands(
         for i in range(lane, N, lanes):  # head and comb contacts of every free particle
             p = base + i
             if inv_mass[p] != 0.0:
-                collide_head(x, p, head, pose, pose_prev, head.margin[p], inv_dt, rec)
+                collide_head(x, x_start, p, head, pose, pose_prev, inv_dt, rec)
                 if active:
                     collide_tool_particle(x, x_start, p, tool, tip0, axis0, tip1, axis1, params.radius, inv_dt,
                                           rec)

@@ -14,6 +14,8 @@ outputs are converted at the boundary (`set_tool`, `set_head_pose`, `positions`,
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -214,6 +216,9 @@ class HairSolver:
         clearance = self.head.sdf(rest.reshape(-1, 3))
         margin = np.clip(clearance, 0.0, cfg.particle_radius).astype(np.float32)
         self.head_collider.margin = scalar(margin)
+        self.head_collider.slack = wp.zeros(P, dtype=float, device=dev)
+        self.head_collider.lipschitz, self.head_collider.boundary_clearance = _distance_grid_bounds(
+            self.head.sdf_grid, self.head.voxel)
         self.head_collider.friction = cfg.head_friction
         self.tool_collider = kernels.ToolCollider()
         self.tool_collider.radius = cfg.tool_radius
@@ -471,3 +476,14 @@ def _world_gaps(gap: int | Sequence[int], worlds: int, num_vertices: int) -> lis
     if min(gaps) < 2:
         raise HairInputError(f"twist gaps must be >= 2, got {gaps}")
     return [scaled_twist_gap(g, num_vertices) for g in gaps]
+
+
+def _distance_grid_bounds(grid: np.ndarray, voxel: float) -> tuple[float, float]:
+    """(Lipschitz bound, boundary clearance) of a trilinearly sampled distance grid: each gradient component
+    of the interpolant is a weighted mean of neighbour differences over the voxel, so its norm is at most
+    sqrt(3) times the steepest such step (1 for an exact distance field); any point outside the grid is at
+    least as far from the surface as the least value on the grid's boundary."""
+    steepest = max(float(np.abs(np.diff(grid, axis=a)).max()) for a in range(3)) / voxel
+    boundary = min(float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0],
+                                                     grid[:, :, -1]))
+    return math.sqrt(3.0) * max(steepest, 1.0), boundary
