@@ -24,7 +24,8 @@ comb along a great-circle arc with the tip a set height above the scalp, lift of
 
 The hair is then driven by one of two tool paths (`ToolPath`), both behind the same check:
 "arm" (default): the tool poses of the checked joint trajectory's stroke segment (forward kinematics of what
-the arm executes: Ruckig ramps, any slow-down to respect the speed cap, the <= 2 mm tracking error);
+the arm executes: Ruckig ramps, a stop at the put-down and at the lift-off corner, any slow-down to respect
+the joint limits or the speed cap, the <= 2 mm tracking error);
 "stroke" (`--kinematic-only`): the sampled stroke's poses at its own constant-speed timing.
 Both are resampled at the simulator's step (`SampledStroke.tool_tips[k]` is the pose at time k * dt).
 
@@ -99,8 +100,9 @@ class StrokeSamplerConfig:
     allowed_regions: tuple[str, ...] = ("SCALP",)
     """`HeadRegion` names the comb path may pass over."""
     max_duration_s: float = 12.0
-    """Longest tool track accepted, s ("too_slow" otherwise): the arm slows some strokes several-fold to keep
-    every tool point near the head under the speed cap, and one long stroke holds up its whole batch."""
+    """Longest tool track accepted, s ("too_slow" otherwise): the arm slows some strokes down (the joint jerk
+    limit where the comb turns fast with the scalp's normal, the near-head speed cap), and one long stroke
+    holds up its whole batch."""
     max_attempts: int = 200
     """Candidates drawn per accepted stroke before giving up."""
 
