@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The simulator of this checkout against another source tree (e.g. a branch), on one warm GPU machine:
+# bench_sim at paper scale (B = 1, 32) on each, the other's CUDA solver tests, the metrics benchmark, then
+# this checkout's CUDA solver tests; each step time-limited, in that order. Run from the repository root:
+#
+#   mkdir other && git archive BRANCH hairbot tools models tests pyproject.toml | tar -x -C other/
+#   bash tools/compare_sim_gpu.sh other OUT_DIR
+#
+# `other` must be an untracked (or carried) folder: the device copies only this working tree.
+set -u
+other=$(cd "${1:?usage: tools/compare_sim_gpu.sh OTHER_SRC_DIR OUT_DIR}" && pwd)
+out=${2:?usage: tools/compare_sim_gpu.sh OTHER_SRC_DIR OUT_DIR}
+mkdir -p "$out"
+out=$(cd "$out" && pwd)
+root=$PWD
+py=${PYTHON:-python3}
+site=${SITE:-/tmp/site}
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
+
+run() {  # run NAME SECONDS COMMAND...: in the current folder, output kept in OUT_DIR/NAME.txt
+    local name=$1 limit=$2
+    shift 2
+    echo "== $name (limit ${limit} s, in $PWD)"
+    timeout "$limit" "$@" >"$out/$name.txt" 2>&1
+    echo "   exit $?"
+    tail -n 9 "$out/$name.txt" | sed 's/^/   /'
+}
+
+sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds 1 32 --steps 10)
+tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
+run this_sim 120 "$py" "${sim[@]}" --json "$out/this_sim.json"
+cd "$other"
+PYTHONPATH=$site:$other run other_sim 120 "$py" "${sim[@]}" --json "$out/other_sim.json"
+PYTHONPATH=$site:$other run other_tests 90 "$py" "${tests[@]}"
+cd "$root"
+run metrics 60 "$py" tools/bench_metrics.py --device cuda --warmup 1 --repeats 5 --json "$out/bench_metrics.json"
+run this_tests 90 "$py" "${tests[@]}"
