@@ -5,6 +5,7 @@
 #
 #   mkdir other && git archive BRANCH hairbot tools models tests pyproject.toml | tar -x -C other/
 #   bash tools/compare_sim_gpu.sh other OUT_DIR
+#   WORLDS="1" STEPS="this_sim other_sim" bash tools/compare_sim_gpu.sh other OUT_DIR   # less device time
 #
 # `other` must be an untracked (or carried) folder: the device copies only this working tree.
 set -u
@@ -20,13 +21,16 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.
 run() {  # run NAME SECONDS COMMAND...: in the current folder, output kept in OUT_DIR/NAME.txt
     local name=$1 limit=$2
     shift 2
+    [[ $steps == *" $name "* ]] || return 0
     echo "== $name (limit ${limit} s, in $PWD)"
     timeout "$limit" "$@" >"$out/$name.txt" 2>&1
     echo "   exit $?"
     tail -n 9 "$out/$name.txt" | sed 's/^/   /'
 }
 
-sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds 1 32 --steps 10)
+steps=" ${STEPS:-this_sim other_sim other_tests metrics this_tests} "
+read -r -a worlds <<<"${WORLDS:-1 32}"
+sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10)
 tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
 run this_sim 120 "$py" "${sim[@]}" --json "$out/this_sim.json"
 cd "$other"
