@@ -149,3 +149,29 @@ def test_timing_config_validation():
     for bad in (dict(rate_hz=0.5), dict(limit_scale=1.5), dict(free_space_scale=0.0), dict(ramp_s=10.0)):
         with pytest.raises(ConfigError):
             TimingConfig(**bad).validate()
+
+
+
+def test_stroke_corners_cut_where_the_path_turns():
+    from hairbot.robot.plan import stroke_corners
+
+    line = np.linspace([0.0, 0.0, 0.0], [0.1, 0.0, 0.0], 6)
+    assert stroke_corners(line, np.radians(30.0)) == [0, 5]
+    # Down 3 cm, then along x: one right-angle corner at pose 3; a repeated pose is no turn.
+    ell = np.array([[0, 0, 0.03], [0, 0, 0.02], [0, 0, 0.01], [0, 0, 0.0], [0.01, 0, 0], [0.01, 0, 0], [0.02, 0, 0]])
+    assert stroke_corners(ell, np.radians(30.0)) == [0, 3, 6]
+    # An arc turning 10 degrees a pose is cut nowhere at 30 degrees, everywhere at 5.
+    a = np.radians(np.arange(0.0, 60.0, 10.0))
+    arc = 0.09 * np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    assert stroke_corners(arc, np.radians(30.0)) == [0, 5]
+    assert stroke_corners(arc, np.radians(5.0)) == [0, 1, 2, 3, 4, 5]
+
+
+def test_plan_config_validation_names_the_field():
+    from hairbot.robot.plan import PlanConfig
+
+    PlanConfig().validate()
+    for field, bad in (("approach_m", 0.0), ("approach_speed_m_s", 0.5), ("corner_deg", 0.0), ("corner_deg", 180.0),
+                       ("tracking_tolerance_m", float("nan"))):
+        with pytest.raises(ConfigError, match=f"PlanConfig.{field}"):
+            PlanConfig(**{field: bad}).validate()
