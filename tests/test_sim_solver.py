@@ -226,3 +226,40 @@ def test_head_slack_bounds_hold_against_brute_force_samples_of_the_distance_grid
     # Steep grids (not exact distances) get a larger bound.
     steep, _ = _distance_grid_bounds(3.0 * g, head.voxel)
     assert steep == pytest.approx(3.0 * lipschitz)
+
+
+def test_comb_slack_never_skips_a_contact_the_full_test_finds():
+    """`tool_slack` lets a particle skip the comb test while it stays within the slack of its substep-start
+    position: check against the full continuous test on random particles around a moving, turning comb."""
+    import warp as wp
+
+    from hairbot.sim import kernels
+
+    @wp.kernel
+    def probe(xs: wp.array(dtype=wp.vec3), xp: wp.array(dtype=wp.vec3), tip0: wp.vec3, axis0: wp.vec3,
+              tip1: wp.vec3, axis1: wp.vec3, tool: kernels.ToolCollider, radius: float,
+              slack: wp.array(dtype=float), hit: wp.array(dtype=int)):
+        i = wp.tid()
+        slack[i] = kernels.tool_slack(xs[i], tool, tip0, axis0, tip1, axis1, radius)
+        _, _, _, h = kernels.tool_contact(xp[i], xs[i], tool, tip0, axis0, tip1, axis1, radius, i)
+        hit[i] = int(h)
+
+    rng = np.random.default_rng(0)
+    n = 40000
+    tool = kernels.ToolCollider()
+    tool.radius, tool.length, tool.friction = 0.004, 0.16, 0.3
+    tool.slack = wp.full(n, -1.0, dtype=float, device="cpu")  # -1: the probe's contact test never skips
+    axis0 = np.array([0.0, 0.3, 1.0]) / np.linalg.norm([0.0, 0.3, 1.0])
+    axis1 = np.array([0.1, 0.25, 1.0]) / np.linalg.norm([0.1, 0.25, 1.0])  # turned ~6 degrees
+    tip0, tip1 = np.zeros(3), np.array([0.004, -0.002, 0.001])  # moved 4.6 mm in the substep
+    xs = rng.uniform([-0.03, -0.03, -0.02], [0.03, 0.03, 0.05], (n, 3))
+    xp = xs + rng.normal(0.0, 0.006, (n, 3))
+    slack = wp.zeros(n, dtype=float, device="cpu")
+    hit = wp.zeros(n, dtype=int, device="cpu")
+    vec = lambda a: wp.vec3(*a.astype(np.float32))  # noqa: E731
+    wp.launch(probe, n, inputs=[wp.array(xs, dtype=wp.vec3, device="cpu"), wp.array(xp, dtype=wp.vec3, device="cpu"),
+                                vec(tip0), vec(axis0), vec(tip1), vec(axis1), tool, 0.005, slack, hit], device="cpu")
+    skip = np.linalg.norm(xp - xs, axis=1) < slack.numpy()
+    hits = hit.numpy().astype(bool)
+    assert skip.sum() > n // 4 and hits.sum() > 100  # both cases well represented
+    assert not (skip & hits).any()

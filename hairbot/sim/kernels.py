@@ -249,6 +249,7 @@ class ToolCollider:
     radius: float
     length: float
     friction: float
+    slack: wp.array(dtype=float)  # per particle, this substep: how far it may move from x_start untouched, m
 
 
 @wp.struct
@@ -262,7 +263,7 @@ class ContactRecord:
     kind: wp.array(dtype=int)  # CONTACT_HEAD or CONTACT_TOOL: the last collider touched
 
 
-HEAD_SLACK_ROUNDING = wp.constant(1.0e-5)  # m, covers float32 rounding of the sampled distance
+SLACK_ROUNDING = wp.constant(1.0e-5)  # m, covers float32 rounding of the distances a slack skips
 CONTACT_HEAD = wp.constant(1)
 CONTACT_TOOL = wp.constant(2)
 
@@ -299,7 +300,7 @@ def head_slack(xs: wp.vec3, head: HeadCollider, pose: wp.transform, p: int) -> f
     outside the grid is at least the boundary's clearance away). Most of a long hairstyle is centimetres off
     the scalp, so most contact checks of the 20 iterations end here instead of in 8 grid reads."""
     s = sdf_sample(head.sdf, head.origin, head.inv_voxel, wp.transform_point(wp.transform_inverse(pose), xs))
-    return (wp.min(s[3], head.boundary_clearance) - head.margin[p]) / head.lipschitz - HEAD_SLACK_ROUNDING
+    return (wp.min(s[3], head.boundary_clearance) - head.margin[p]) / head.lipschitz - SLACK_ROUNDING
 
 
 @wp.func
@@ -337,14 +338,19 @@ def tool_contact(
     tip1: wp.vec3,
     axis1: wp.vec3,
     radius: float,
+    p: int,
 ):
-    """Particle at xp (xs at the substep start) vs the comb capsule moving from (tip0, axis0) to (tip1, axis1)
-    over the substep. Returns (corrected position, contact normal, nearest core point, hit).
+    """Particle p at xp (xs at the substep start) vs the comb capsule moving from (tip0, axis0) to (tip1, axis1)
+    over the substep. Returns (corrected position, contact normal, nearest core point, hit). A particle
+    still within its slack of xs (`tool_slack`) cannot touch it.
 
     Continuous: the substep-start position is carried along with the tool into its end pose, so the relative
     path is a segment in the tool's end frame. A particle that ends inside, or whose relative path crossed
     the capsule, is put back on the surface on the side it came from.
     """
+    zero = wp.vec3(0.0, 0.0, 0.0)
+    if wp.length(xp - xs) < tool.slack[p]:
+        return xp, zero, zero, False
     reach = tool.radius + radius
     start_rel = tip1 + rotate_between(xs - tip0, axis0, axis1)
     c1 = closest_on_segment(xp, tip1, axis1, tool.length)
@@ -353,7 +359,6 @@ def tool_contact(
     d0 = start_rel - c0
     dist1 = wp.length(d1)
     dist0 = wp.length(d0)
-    zero = wp.vec3(0.0, 0.0, 0.0)
     n = zero
     if dist1 < reach:
         if dist0 > EPS and (wp.dot(d0, d1) < 0.0 or dist1 < EPS):
@@ -372,6 +377,20 @@ def tool_contact(
             return xp, zero, c1, False
         n = d0 / dist0  # tunnelled through within the substep: back to the start side
     return c1 + n * reach, n, c1, True
+
+
+@wp.func
+def tool_slack(xs: wp.vec3, tool: ToolCollider, tip0: wp.vec3, axis0: wp.vec3, tip1: wp.vec3, axis1: wp.vec3,
+               radius: float) -> float:
+    """How far a particle may move from its substep-start position xs without `tool_contact` finding a hit
+    (negative: no such guarantee). That test follows the path from xs carried along with the comb to the
+    particle's position, in the comb's end frame; every point of it lies within max(carried distance, moved
+    distance) of xs, so while both stay below xs's clearance from the end pose's capsule it cannot touch."""
+    clear = wp.length(xs - closest_on_segment(xs, tip1, axis1, tool.length)) - (tool.radius + radius)
+    carried = wp.length(tip1 + rotate_between(xs - tip0, axis0, axis1) - xs)
+    if carried >= clear - SLACK_ROUNDING:
+        return -1.0
+    return clear - SLACK_ROUNDING
 
 
 @wp.func
@@ -396,7 +415,7 @@ def collide_tool_particle(
     rec: ContactRecord,
 ):
     xp = x[p]
-    target, n, c, hit = tool_contact(xp, x_start[p], tool, tip0, axis0, tip1, axis1, radius)
+    target, n, c, hit = tool_contact(xp, x_start[p], tool, tip0, axis0, tip1, axis1, radius, p)
     if hit:
         x[p] = target
         vel = tool_velocity(c, tip0, axis0, tip1, axis1, inv_dt)
@@ -644,7 +663,7 @@ def follow_the_leader(
         cur = at_length(prev, cur, rest)
         xs = x_start[p]
         if active:
-            target, n, c, hit = tool_contact(cur, xs, tool, tip0, axis0, tip1, axis1, radius)
+            target, n, c, hit = tool_contact(cur, xs, tool, tip0, axis0, tip1, axis1, radius, p)
             if hit:
                 vel = tool_velocity(c, tip0, axis0, tip1, axis1, inv_dt)
                 record_contact(rec, p, n, wp.length(target - cur), vel, tool.friction, CONTACT_TOOL)
@@ -756,7 +775,9 @@ def solve_strands(
     for i in range(lane, N, lanes):
         p = base + i
         head.slack[p] = head_slack(x_start[p], head, pose, p)
-    strand_barrier()  # the follow-the-leader lane reads every particle's slack
+        if active:
+            tool.slack[p] = tool_slack(x_start[p], tool, tip0, axis0, tip1, axis1, params.radius)
+    strand_barrier()  # the follow-the-leader lane reads every particle's slacks
     iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
     for it in range(iterations):
         if it < params.bending_iterations:

@@ -224,6 +224,7 @@ class HairSolver:
         self.tool_collider.radius = cfg.tool_radius
         self.tool_collider.length = cfg.tool_length
         self.tool_collider.friction = cfg.tool_friction
+        self.tool_collider.slack = wp.zeros(P, dtype=float, device=dev)
 
         self.grid = None
         if cfg.inter_strand_contacts:
