@@ -263,3 +263,12 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     hits = hit.numpy().astype(bool)
     assert skip.sum() > n // 4 and hits.sum() > 100  # both cases well represented
     assert not (skip & hits).any()
+
+
+def test_contact_grid_has_about_four_slots_per_particle_up_to_128_cubed():
+    from hairbot.sim.solver import _hash_grid_dim
+
+    for particles in (1, 100, 6400, 12800, 200_000, 6_400_000):
+        dim = _hash_grid_dim(particles)
+        assert dim & (dim - 1) == 0 and 16 <= dim <= 128
+        assert dim**3 >= min(4 * particles, 128**3) and (dim == 16 or (dim // 2) ** 3 < 4 * particles)

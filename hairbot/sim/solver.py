@@ -228,7 +228,8 @@ class HairSolver:
 
         self.grid = None
         if cfg.inter_strand_contacts:
-            self.grid = wp.HashGrid(128, 128, 128, device=dev)
+            dim = _hash_grid_dim(P)
+            self.grid = wp.HashGrid(dim, dim, dim, device=dev)
             self.grid.reserve(P, with_groups=True)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
@@ -488,3 +489,11 @@ def _distance_grid_bounds(grid: np.ndarray, voxel: float) -> tuple[float, float]
     boundary = min(float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0],
                                                      grid[:, :, -1]))
     return math.sqrt(3.0) * max(steepest, 1.0), boundary
+
+
+def _hash_grid_dim(num_particles: int) -> int:
+    """Slots per axis of the inter-strand contact grid: a power of two in [16, 128] with about four slots per
+    particle. Far cells share slots (the grid wraps around), which only adds candidates that the distance test
+    drops; while every build clears every slot, and 128^3 of them took ~1 ms a substep on a 2-core CPU for a
+    200-strand style (a sixth of its step)."""
+    return int(min(128, max(16, 2 ** math.ceil(math.log2((4.0 * num_particles) ** (1.0 / 3.0))))))
