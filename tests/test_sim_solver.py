@@ -272,3 +272,20 @@ def test_contact_grid_has_about_four_slots_per_particle_up_to_128_cubed():
         dim = _hash_grid_dim(particles)
         assert dim & (dim - 1) == 0 and 16 <= dim <= 128
         assert dim**3 >= min(4 * particles, 128**3) and (dim == 16 or (dim // 2) ** 3 < 4 * particles)
+
+
+def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from hairbot.robot.model import REPO_ROOT
+
+    out = tmp_path / "bench.json"
+    run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "bench_sim.py"), "--strands", "60", "--vertices",
+                          "16", "--steps", "2", "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    row = json.loads(out.read_text())["rows"][0]
+    assert row["steps_per_s"] > 0 and row["comb_in_hair_from_step"] > 0
+    kernels = row["kernel_ms_per_step"]
+    assert {"solve_strands", "integrate"} <= set(kernels) and all(ms >= 0.0 for ms in kernels.values())

@@ -5,9 +5,10 @@
 
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
 combing, not resting hair (the warm-up runs the stroke up to there). On CUDA it is timed with and
-without CUDA graph capture, and one step is profiled per kernel. "min DRAM GB/s" divides the least memory
-traffic a step must make (every particle's state and rest data read and written once per substep) by the
-measured time: the distance to the card's bandwidth shows how far from memory-bound the solver is.
+without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
+per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
+rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
+shows how far from memory-bound the solver is.
 """
 
 from __future__ import annotations
@@ -82,6 +83,31 @@ def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
     return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
 
+def cpu_kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
+    """ms per step spent in each kernel on the CPU, where launches are synchronous: wall time around every
+    `wp.launch` and the contact grid's build, for the duration of the measurement only."""
+    totals: dict[str, float] = defaultdict(float)
+    launch, build = wp.launch, wp.HashGrid.build
+
+    def timed_launch(kernel, *args, **kwargs):
+        start = time.perf_counter()
+        launch(kernel, *args, **kwargs)
+        totals[kernel.key.split("__locals__")[-1]] += (time.perf_counter() - start) * 1e3 / steps
+
+    def timed_build(grid, *args, **kwargs):
+        start = time.perf_counter()
+        build(grid, *args, **kwargs)
+        totals["HashGrid.build"] += (time.perf_counter() - start) * 1e3 / steps
+
+    wp.launch, wp.HashGrid.build = timed_launch, timed_build
+    try:
+        for _ in range(steps):
+            solver._simulate_step()
+    finally:
+        wp.launch, wp.HashGrid.build = launch, build
+    return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu")
@@ -119,8 +145,8 @@ def main() -> None:
             "particle_substep_iterations_per_s": particles * cfg.substeps * cfg.max_iterations / sec,
             "min_dram_GB_per_s": particles * cfg.substeps * BYTES_PER_PARTICLE_SUBSTEP / sec / 1e9,
         }
-        if device.is_cuda and not use_graph:
-            row["kernel_ms_per_step"] = kernel_breakdown(solver)
+        if not use_graph:
+            row["kernel_ms_per_step"] = (kernel_breakdown if device.is_cuda else cpu_kernel_breakdown)(solver)
         rows.append(row)
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
