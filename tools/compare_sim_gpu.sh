@@ -18,24 +18,16 @@ py=${PYTHON:-python3}
 site=${SITE:-/tmp/site}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
 
-run() {  # run NAME SECONDS COMMAND...: in the current folder, output kept in OUT_DIR/NAME.txt
-    local name=$1 limit=$2
-    shift 2
-    [[ $steps == *" $name "* ]] || return 0
-    echo "== $name (limit ${limit} s, in $PWD)"
-    timeout "$limit" "$@" >"$out/$name.txt" 2>&1
-    echo "   exit $?"
-    tail -n 9 "$out/$name.txt" | sed 's/^/   /'
-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_steps.sh"
 
 steps=" ${STEPS:-this_sim other_sim other_tests metrics this_tests} "
 read -r -a worlds <<<"${WORLDS:-1 32}"
 sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10)
 tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
-run this_sim 120 "$py" "${sim[@]}" --json "$out/this_sim.json"
+step this_sim 120 "$py" "${sim[@]}" --json "$out/this_sim.json"
 cd "$other"
-PYTHONPATH=$site:$other run other_sim 120 "$py" "${sim[@]}" --json "$out/other_sim.json"
-PYTHONPATH=$site:$other run other_tests 90 "$py" "${tests[@]}"
+PYTHONPATH=$site:$other step other_sim 120 "$py" "${sim[@]}" --json "$out/other_sim.json"
+PYTHONPATH=$site:$other step other_tests 90 "$py" "${tests[@]}"
 cd "$root"
-run metrics 60 "$py" tools/bench_metrics.py --device cuda --warmup 1 --repeats 5 --json "$out/bench_metrics.json"
-run this_tests 90 "$py" "${tests[@]}"
+step metrics 60 "$py" tools/bench_metrics.py --device cuda --warmup 1 --repeats 5 --json "$out/bench_metrics.json"
+step this_tests 90 "$py" "${tests[@]}"

@@ -15,15 +15,7 @@ steps=" ${*:-sim cuda_tests metrics scene datagen} "
 mkdir -p "$out"
 py=${PYTHON:-python3}
 
-step() {  # step NAME SECONDS COMMAND...: run, keep its output in OUT_DIR/NAME.txt, show the tail
-    local name=$1 limit=$2
-    shift 2
-    [[ $steps == *" $name "* ]] || return 0
-    echo "== $name (limit ${limit} s): $*"
-    timeout "$limit" "$@" >"$out/$name.txt" 2>&1
-    echo "   exit $? ; last lines:"
-    tail -n 12 "$out/$name.txt" | sed 's/^/   /'
-}
+source "$(dirname "${BASH_SOURCE[0]}")/gpu_steps.sh"
 
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
 step sim 120 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 8 32 --steps 10 \
