@@ -358,6 +358,8 @@ def _lean(normals: np.ndarray, tilt: float, azimuth: float) -> np.ndarray:
         d = _tangential(np.array([0.0, 1.0, 0.0]), normals[0])
     d = _rotate(d, normals[0], azimuth)
     for k, n in enumerate(normals):
-        d = _tangential(d, n) if _tangential(d, n) is not None else d
+        carried = _tangential(d, n)
+        if carried is not None:
+            d = carried
         out[k] = math.cos(tilt) * n + math.sin(tilt) * d
     return out

@@ -15,7 +15,6 @@ outputs are converted at the boundary (`set_tool`, `set_head_pose`, `positions`,
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 
