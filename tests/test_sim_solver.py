@@ -206,6 +206,76 @@ def test_slow_strands_without_gravity_come_to_rest_and_falling_ones_do_not():
     assert np.abs(run(falling, 5) - hair).max() > 1e-4
 
 
+def scheduled(**changes) -> SimConfig:
+    """cpu-small with the paper's gravity scheduling: undisturbed strands rest (and sleep)."""
+    return SimConfig.preset("cpu-small").replace(**changes)
+
+
+def stretch_of(positions: np.ndarray, rest: np.ndarray) -> float:
+    """Largest relative segment length error of [..., N, 3] strands against their rest shape."""
+    length = lambda a: np.linalg.norm(np.diff(a, axis=-2), axis=-1)  # noqa: E731
+    return float(np.abs(length(positions) / length(rest) - 1.0).max())
+
+
+def test_resting_hair_sleeps_and_stays_exactly_put():
+    hair = spiky_hair()
+    solver = HairSolver(hair, scheduled(), device="cpu")
+    first = run(solver, 1)
+    assert solver.get_state().resting.all()  # every strand was solved once, then stopped
+    assert np.array_equal(run(solver, 5), first)  # asleep: not even rounding moves it
+    awake = run(HairSolver(hair, scheduled(sleep_at_rest=False), device="cpu"), 6)
+    assert np.abs(awake - first).max() < 1e-6  # what sleeping gives up: the drift of a converged solve
+
+
+def test_sleeping_changes_a_comb_sweep_by_less_than_a_micrometre_of_noise_in_the_hair_does():
+    # The comb wakes the strands it may reach (its slack under half a segment); missing one would let the comb
+    # pass through it. Contacts are chaotic: 1 um of noise in the initial hair moves the result by up to 0.6 mm.
+    hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    finals, peaks = {}, {}
+    for sleep in (False, True):
+        solver = HairSolver(hair, scheduled(sleep_at_rest=sleep), device="cpu")
+        peaks[sleep] = comb_sweep(solver, hair, 40)
+        finals[sleep] = solver.positions()[0]
+        if sleep:
+            assert 0 < solver.get_state().resting.sum() < 60  # the swept strands woke, the others slept
+    assert np.abs(finals[True] - hair).max() > 0.05  # the comb really moved the hair
+    gap = np.linalg.norm(finals[True] - finals[False], axis=-1)
+    assert gap.max() < 1e-4 and np.quantile(gap, 0.95) < 1e-5, (gap.max(), np.quantile(gap, 0.95))
+    assert peaks[True] == pytest.approx(peaks[False], rel=1e-3)
+
+
+def test_a_moving_strand_wakes_the_sleeping_strand_it_pushes():
+    hair = spiky_hair(strands=40, vertices=12)
+    solver = HairSolver(hair, scheduled(gravity_mode="off"), device="cpu")
+    run(solver, 1)
+    roots = hair[:, 0]
+    dist = np.linalg.norm(roots[:, None] - roots[None], axis=-1) + np.eye(len(hair))
+    a, b = np.unravel_index(np.argmin(dist), dist.shape)
+    state = solver.get_state()
+    assert state.resting.all()
+    push = np.zeros_like(state.velocities)
+    push[0, a, 2:] = (hair[b, 2:] - hair[a, 2:]) / dist[a, b] * 0.5  # strand a swings into b at 0.5 m/s
+    solver.set_state(dataclasses.replace(state, velocities=push))
+    after = run(solver, 6)[0]
+    assert np.abs(after[b] - hair[b]).max() > 1e-4  # b was pushed ...
+    assert stretch_of(after[b], hair[b]) < 1e-4  # ... and solved (moved without its solve it would stretch)
+    assert np.abs(np.delete(after, [a, b], axis=0) - np.delete(hair, [a, b], axis=0)).max() < 1e-3
+
+
+def test_sleeping_hair_follows_a_moving_head():
+    hair = spiky_hair()
+    solver = HairSolver(hair, scheduled(), device="cpu")
+    run(solver, 1)
+    T = np.eye(4)
+    for step in range(1, 11):
+        T[:3, 3] = [0.001 * step, 0.0, 0.0]
+        solver.set_head_pose(T)
+        solver.step()
+        world = solver.positions("world")[0]
+        assert stretch_of(world, hair) < 1e-4, step  # the whole strand moves with its root, at every step
+    assert np.abs(world[:, -1, 0] - hair[:, -1, 0]).mean() > 5e-3  # the tips came along, not just the roots
+
+
 def test_head_slack_bounds_hold_against_brute_force_samples_of_the_distance_grid():
     """A particle within its slack skips the head's distance field: sound only if the sampled distance changes
     no faster than the Lipschitz bound, and points outside the grid are at least the boundary clearance away."""

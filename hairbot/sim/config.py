@@ -80,6 +80,12 @@ class SimConfig:
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
     paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
     over the whole head; 0 turns it off."""
+    sleep_at_rest: bool = True
+    """A strand whose particles all stopped (see `rest_speed`; never with gravity on) skips the solve until
+    something can touch it: the comb within reach, a contact from a moving strand, its gravity turning on or
+    the head moving (ours, the deactivation of rigid-body engines). What it gives up is the drift below
+    `rest_speed` a resting strand's solve still makes; what it saves is the solve of most of the hair, which
+    rests while the comb works one region."""
     check_every: int = 10
     """Steps between checks for non-finite positions (each check synchronises with the device)."""
 

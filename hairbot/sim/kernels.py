@@ -11,7 +11,8 @@ was latency-bound on an H100 at 2K threads (6.7 steps/s at paper scale); a secon
 phase, ~1,100 launches a step at the paper's iteration counts; this one ran 130 steps/s (BENCHMARKS.md).
 After the iterations a per-strand follow-the-leader sweep makes strands exactly inextensible and settles
 contact priorities. Inter-strand contacts run once per substep, Jacobi-style, through a hash grid grouped by
-world.
+world. Strands that came to rest sleep (skip the solve) until something can touch them (`prepare_solve`):
+while the comb works one region, most of the hair rests.
 """
 
 from __future__ import annotations
@@ -548,6 +549,45 @@ def interpolate_poses(
     out.axis1[w] = lerp_axis(tool_axis0[w], tool_axis1[w], alpha1)
 
 
+@wp.kernel
+def prepare_solve(
+    x_start: wp.array(dtype=wp.vec3),
+    gravity_on: wp.array(dtype=int),
+    head: HeadCollider,
+    tool: ToolCollider,
+    tool_active: wp.array(dtype=int),
+    head_pose0: wp.array(dtype=wp.transform),
+    head_pose1: wp.array(dtype=wp.transform),
+    poses: SubstepPoses,
+    radius: float,
+    awake: wp.array(dtype=int),
+    num_vertices: int,
+    strands_per_world: int,
+):
+    """Each particle's head and comb slacks for this substep, and the strands something may touch: awake
+    (reset to 0 before) marks a strand whose gravity is on, whose head moves this step, or one of whose
+    particles the comb could reach without moving (its comb slack is under half its longer segment, so
+    neither it nor a segment through it can touch the comb's core)."""
+    p = wp.tid()
+    g = p // num_vertices
+    w = g // strands_per_world
+    i = p - g * num_vertices
+    xs = x_start[p]
+    head.slack[p] = head_slack(xs, head, poses.head[w], p)
+    touchable = gravity_on[g] != 0 or not (head_pose0[w] == head_pose1[w])  # (Warp has == only)
+    if tool_active[w] != 0:
+        slack = tool_slack(xs, tool, poses.tip0[w], poses.axis0[w], poses.tip1[w], poses.axis1[w], radius)
+        tool.slack[p] = slack
+        half_segment = float(0.0)
+        if i > 0:
+            half_segment = 0.5 * wp.length(xs - x_start[p - 1])
+        if i < num_vertices - 1:
+            half_segment = wp.max(half_segment, 0.5 * wp.length(x_start[p + 1] - xs))
+        touchable = touchable or slack <= half_segment
+    if touchable:
+        awake[g] = 1
+
+
 # ------------------------------------------------------------------------------ per-strand constraint solve
 # Everything between the inter-strand contacts and the velocity update touches one strand only, so one
 # thread block per strand runs all of it in a single launch: the constraint iterations as coloured
@@ -577,6 +617,7 @@ class StrandSolveParams:
     slip_stretch: float
     mass_scale: float  # particle mass per unit inverse mass, for the comb's load
     rest_speed: float  # strands without gravity: slower particles stop
+    sleep_at_rest: int  # skip the solve of strands at rest that nothing can touch
 
 
 @wp.func
@@ -752,17 +793,27 @@ def solve_strands(
     rec: ContactRecord,
     tool_impulse: wp.array(dtype=wp.vec3),
     params: StrandSolveParams,
+    resting: wp.array(dtype=int),
+    awake: wp.array(dtype=int),
     num_vertices: int,
     strands_per_world: int,
     lanes: int,
 ):
     """One substep's constraint solve of strand g by the `lanes` threads of its block (launch dim
     (strands, lanes), block_dim = lanes): iterations of bending, twist, stretch, head/comb particle and
-    comb-segment contacts; the follow-the-leader sweep; the velocity update with friction."""
+    comb-segment contacts; the follow-the-leader sweep; the velocity update with friction.
+
+    A strand that came to rest (every particle stopped in its last solve) sleeps: it is skipped while nothing
+    can touch it (`awake`, from `prepare_solve` and the inter-strand contacts). Its positions then equal
+    their substep start and its velocities stay zero."""
     g, lane = wp.tid()
+    if params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0:
+        return  # the whole block: g is the block's strand
     N = num_vertices
     base = g * N
     w = g // strands_per_world
+    if lane == 0:
+        resting[g] = int(params.sleep_at_rest != 0 and gravity_on[g] == 0)  # until a particle keeps moving
     active = tool_active[w] != 0
     gap = gap_of_strand[g]
     inv_dt = 1.0 / params.dt
@@ -772,12 +823,7 @@ def solve_strands(
     axis0 = poses.axis0[w]
     tip1 = poses.tip1[w]
     axis1 = poses.axis1[w]
-    for i in range(lane, N, lanes):
-        p = base + i
-        head.slack[p] = head_slack(x_start[p], head, pose, p)
-        if active:
-            tool.slack[p] = tool_slack(x_start[p], tool, tip0, axis0, tip1, axis1, params.radius)
-    strand_barrier()  # the follow-the-leader lane reads every particle's slacks
+    strand_barrier()  # lane 0's resting flag before any lane clears it
     iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
     for it in range(iterations):
         if it < params.bending_iterations:
@@ -817,8 +863,11 @@ def solve_strands(
     if gravity_on[g] != 0:
         rest_speed = 0.0
     for i in range(lane, N, lanes):
-        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, base + i, w, params.dt, params.mass_scale,
+        p = base + i
+        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, p, w, params.dt, params.mass_scale,
                         rest_speed)
+        if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
+            resting[g] = 0
 
 
 @wp.kernel
@@ -900,11 +949,15 @@ def apply_contact_deltas(
     delta: wp.array(dtype=wp.vec3),
     count: wp.array(dtype=float),
     relax: float,
+    awake: wp.array(dtype=int),
+    num_vertices: int,
 ):
+    """Move each particle by its averaged inter-strand correction; a strand so moved is awake."""
     p = wp.tid()
     c = count[p]
     if c > 0.0:
         x[p] = x[p] + delta[p] * (relax / c)
+        awake[p // num_vertices] = 1
     delta[p] = wp.vec3(0.0, 0.0, 0.0)
     count[p] = 0.0
 

@@ -43,6 +43,7 @@ class SolverState:
     positions: np.ndarray  # [W, S, N, 3] m, solver frame (see the module docstring)
     velocities: np.ndarray  # [W, S, N, 3] m/s, solver frame
     gravity_on: np.ndarray  # [W, S] int32
+    resting: np.ndarray  # [W, S] int32: strands at rest after the last substep (they sleep, see SimConfig)
     head_pose: np.ndarray  # [W, 7] (px, py, pz, qx, qy, qz, qw)
     tool: np.ndarray  # [W, 7] (tip xyz, axis xyz, active)
     steps: int
@@ -176,6 +177,9 @@ class HairSolver:
         self.lam = [wp.zeros(P, dtype=float, device=dev) for _ in range(3)]
         gravity_on = np.full(W * S, 1 if cfg.gravity_mode == "always" else 0, dtype=np.int32)
         self.gravity_on = scalar(gravity_on, dtype=int)
+        # Sleeping strands (SimConfig.sleep_at_rest): every strand is solved at least once before it may rest.
+        self.resting = wp.zeros(W * S, dtype=int, device=dev)
+        self.awake = wp.zeros(W * S, dtype=int, device=dev)
         self.world_of_particle = scalar(np.repeat(np.arange(W, dtype=np.int32), S * N), dtype=int)
 
         self.head_pose0 = wp.array(pose7.astype(np.float32), dtype=wp.transform, device=dev)
@@ -324,18 +328,22 @@ class HairSolver:
             launch(kernels.integrate, P, self.x, self.v, self.x_start, self.inv_mass, self.rest_head,
                    self.gravity_on, self.head_pose0, self.head_pose1, self.contacts.depth, lam_s, lam_b, lam_t,
                    self.gravity, cfg.damping, h, a1, N, S)
+            self.awake.zero_()
+            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.head_collider, self.tool_collider,
+                   self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake,
+                   N, S)
             if self.grid is not None:
                 launch(kernels.finite_grid_points, P, self.x, self.grid_points)
                 self.grid.build(self.grid_points, 2.0 * cfg.particle_radius, groups=self.world_of_particle)
                 launch(kernels.inter_strand_contacts, P, self.grid.id, self.x, self.x_start, self.inv_mass,
                        self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction, N, S)
                 launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
-                       cfg.relaxation)
+                       cfg.relaxation, self.awake, N)
             wp.launch(kernels.solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
                               self.rest_twist, self.twist_gap, self.gravity_on, lam_s, lam_b, lam_t,
                               self.head_collider, self.tool_collider, self.tool_active, self.poses, self.contacts,
-                              self.tool_impulse, self._strand_params, N, S, lanes])
+                              self.tool_impulse, self._strand_params, self.resting, self.awake, N, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    cfg.gravity_threshold, N, S)
@@ -393,6 +401,7 @@ class HairSolver:
             positions=self.x.numpy().reshape(shape).copy(),
             velocities=self.v.numpy().reshape(shape).copy(),
             gravity_on=self.gravity_on.numpy().reshape(self.num_worlds, self.num_strands).copy(),
+            resting=self.resting.numpy().reshape(self.num_worlds, self.num_strands).copy(),
             head_pose=self.head_pose1.numpy().copy(),
             tool=tool,
             steps=self.steps,
@@ -405,6 +414,9 @@ class HairSolver:
         self.x.assign(state.positions.reshape(-1, 3))
         self.v.assign(state.velocities.reshape(-1, 3))
         self.gravity_on.assign(state.gravity_on.reshape(-1))
+        # A strand given velocities is no longer at rest.
+        still = ~state.velocities.reshape(self.num_worlds, self.num_strands, -1).any(axis=-1)
+        self.resting.assign((state.resting.astype(bool) & still).astype(np.int32).reshape(-1))
         self.head_pose0.assign(state.head_pose)
         self.head_pose1.assign(state.head_pose)
         for arr0, arr1, cols in ((self.tool_tip0, self.tool_tip1, slice(0, 3)),
@@ -434,6 +446,7 @@ def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     params.slip_stretch = cfg.tool_slip_stretch
     params.mass_scale = cfg.force_linear_density / cfg.linear_density
     params.rest_speed = cfg.rest_speed
+    params.sleep_at_rest = int(cfg.sleep_at_rest)
     return params
 
 
