@@ -6,6 +6,7 @@
 #   mkdir other && git archive BRANCH hairbot tools models tests pyproject.toml | tar -x -C other/
 #   bash tools/compare_sim_gpu.sh other OUT_DIR
 #   WORLDS="1" STEPS="this_sim other_sim" bash tools/compare_sim_gpu.sh other OUT_DIR   # less device time
+#   SIM_ARGS="--sleep on off" bash tools/compare_sim_gpu.sh other OUT_DIR                # more bench_sim options
 #
 # `other` must be an untracked (or carried) folder: the device copies only this working tree.
 set -u
@@ -22,11 +23,12 @@ source "$(dirname "${BASH_SOURCE[0]}")/gpu_steps.sh"
 
 steps=" ${STEPS:-this_sim other_sim other_tests metrics this_tests} "
 read -r -a worlds <<<"${WORLDS:-1 32}"
-sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10)
+read -r -a sim_args <<<"${SIM_ARGS:-}"
+sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10 "${sim_args[@]}")
 tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
-step this_sim 120 "$py" "${sim[@]}" --json "$out/this_sim.json"
+step this_sim 180 "$py" "${sim[@]}" --json "$out/this_sim.json"
 cd "$other"
-PYTHONPATH=$site:$other step other_sim 120 "$py" "${sim[@]}" --json "$out/other_sim.json"
+PYTHONPATH=$site:$other step other_sim 180 "$py" "${sim[@]}" --json "$out/other_sim.json"
 PYTHONPATH=$site:$other step other_tests 90 "$py" "${tests[@]}"
 cd "$root"
 step metrics 60 "$py" tools/bench_metrics.py --device cuda --warmup 1 --repeats 5 --json "$out/bench_metrics.json"
