@@ -335,6 +335,36 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     assert not (skip & hits).any()
 
 
+def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
+    """CUDA runs the inter-strand contacts as one thread per (particle, neighbour cell), the CPU as one thread
+    per particle with a single query: both must find the same pairs and corrections (run both here)."""
+    import warp as wp
+
+    from hairbot.sim import kernels
+
+    rng = np.random.default_rng(0)
+    strands, vertices, radius = 300, 10, 0.004
+    n = strands * vertices
+    x_start = rng.uniform(-0.03, 0.03, (n, 3)).astype(np.float32)  # dense: ~30 particles within 2 r
+    x = x_start + rng.normal(0.0, 0.002, (n, 3)).astype(np.float32)
+    x[::7] = x_start[::7]  # some particles rest: they get the scattered share
+    inv_mass = np.ones(n, np.float32)
+    arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device="cpu")  # noqa: E731
+    grid = wp.HashGrid(16, 16, 16, device="cpu")
+    grid.build(arr(x), 2.0 * radius, groups=wp.zeros(n, dtype=int, device="cpu"))
+    results = []
+    for threads in (1, kernels.NEIGHBOUR_CELLS):
+        delta, count = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.zeros(n, dtype=float, device="cpu")
+        wp.launch(kernels.inter_strand_contacts, (n, threads), device="cpu",
+                  inputs=[grid.id, 2.0 * radius, arr(x), arr(x_start), arr(inv_mass, float), delta, count, radius,
+                          0.1, vertices, strands, threads])
+        results.append((delta.numpy(), count.numpy()))
+    (d1, c1), (d27, c27) = results
+    assert c1.sum() > 10 * n  # dense: most particles have partners in several cells
+    np.testing.assert_array_equal(c27, c1)  # the same pairs
+    np.testing.assert_allclose(d27, d1, atol=1e-7)  # the same corrections, summed in another order
+
+
 def test_contact_grid_has_about_four_slots_per_particle_up_to_128_cubed():
     from hairbot.sim.solver import _hash_grid_dim
 

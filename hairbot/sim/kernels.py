@@ -881,9 +881,14 @@ def finite_grid_points(x: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3))
         out[p] = wp.vec3(1.0e5, 1.0e5, 1.0e5)
 
 
+NEIGHBOUR_CELLS = wp.constant(27)
+"""Cells of the contact grid around a particle's own (3 x 3 x 3; a cell is one contact distance wide)."""
+
+
 @wp.kernel
 def inter_strand_contacts(
     grid: wp.uint64,
+    cell_width: float,
     x: wp.array(dtype=wp.vec3),
     x_start: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
@@ -893,16 +898,22 @@ def inter_strand_contacts(
     friction: float,
     num_vertices: int,
     strands_per_world: int,
+    threads_per_particle: int,
 ):
-    """Particle-particle contacts between different strands.
+    """Particle-particle contacts between different strands, launched over (particle, thread): thread t of a
+    particle takes cells t, t + threads_per_particle, ... of the 27 around it (one thread: all, one query).
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
     Only pairs with a moving particle can newly approach, so only moving particles query the grid (most of
     the hair rests during a stroke); a moving particle writes its own share and scatters the other share to
     a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
+
+    On CUDA each cell is its own thread: at the paper's density a 2 r ball holds ~100 particles and the 27
+    cells several hundred, and one thread walking them all waited on each load in turn (on an H100 this
+    kernel was 77 % of a paper-scale step while combing). On the CPU one thread takes all 27.
     """
-    p = wp.tid()
+    p, t = wp.tid()
     wp_ = inv_mass[p]
     xp = x[p]
     if wp_ == 0.0 or not is_finite3(xp) or not particle_moving(x, x_start, p):
@@ -910,34 +921,45 @@ def inter_strand_contacts(
     g = p // num_vertices
     w = g // strands_per_world
     reach = 2.0 * radius
+    own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))
+    queries = NEIGHBOUR_CELLS
+    query_radius = 0.25 * cell_width  # within the cell around a cell's centre: the query visits that cell alone
+    if threads_per_particle == 1:
+        queries = 1  # one query around the particle visits all 27 cells in turn
+        query_radius = reach
     acc = wp.vec3(0.0, 0.0, 0.0)
     n_acc = float(0.0)
-    query = wp.hash_grid_query(grid, xp, reach, w)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j // num_vertices == g:
-            continue
-        d = xp - x[j]
-        dist = wp.length(d)
-        if dist >= reach or dist < EPS:
-            continue
-        target = wp.min(reach, wp.length(x_start[p] - x_start[j]))
-        if dist >= target:
-            continue
-        wj = inv_mass[j]
-        nrm = d / dist
-        pen = target - dist
-        corr = nrm * pen
-        rel = (xp - x_start[p]) - (x[j] - x_start[j])
-        rel_t = rel - nrm * wp.dot(rel, nrm)
-        lt = wp.length(rel_t)
-        if lt > EPS:
-            corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
-        acc = acc + corr * (wp_ / (wp_ + wj))
-        n_acc += 1.0
-        if wj > 0.0 and not particle_moving(x, x_start, j):
-            wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
-            wp.atomic_add(count, j, 1.0)
+    for c in range(t, queries, threads_per_particle):
+        centre = xp
+        if threads_per_particle > 1:
+            offset = wp.vec3(float(c % 3 - 1), float((c // 3) % 3 - 1), float(c // 9 - 1))
+            centre = (own + offset + wp.vec3(0.5, 0.5, 0.5)) * cell_width
+        query = wp.hash_grid_query(grid, centre, query_radius, w)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j // num_vertices == g:
+                continue
+            d = xp - x[j]
+            dist = wp.length(d)
+            if dist >= reach or dist < EPS:
+                continue
+            target = wp.min(reach, wp.length(x_start[p] - x_start[j]))
+            if dist >= target:
+                continue
+            wj = inv_mass[j]
+            nrm = d / dist
+            pen = target - dist
+            corr = nrm * pen
+            rel = (xp - x_start[p]) - (x[j] - x_start[j])
+            rel_t = rel - nrm * wp.dot(rel, nrm)
+            lt = wp.length(rel_t)
+            if lt > EPS:
+                corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
+            acc = acc + corr * (wp_ / (wp_ + wj))
+            n_acc += 1.0
+            if wj > 0.0 and not particle_moving(x, x_start, j):
+                wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
+                wp.atomic_add(count, j, 1.0)
     if n_acc > 0.0:
         wp.atomic_add(delta, p, acc)
         wp.atomic_add(count, p, n_acc)

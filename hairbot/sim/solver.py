@@ -243,6 +243,8 @@ class HairSolver:
             self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
+        # Threads per particle in the inter-strand contacts: one per neighbour cell on CUDA, one on the CPU.
+        self.contact_threads = kernels.NEIGHBOUR_CELLS if self.device.is_cuda else 1
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
@@ -334,9 +336,11 @@ class HairSolver:
                    N, S)
             if self.grid is not None:
                 launch(kernels.finite_grid_points, P, self.x, self.grid_points)
-                self.grid.build(self.grid_points, 2.0 * cfg.particle_radius, groups=self.world_of_particle)
-                launch(kernels.inter_strand_contacts, P, self.grid.id, self.x, self.x_start, self.inv_mass,
-                       self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction, N, S)
+                cell = 2.0 * cfg.particle_radius  # one contact distance: a particle's partners lie in 27 cells
+                self.grid.build(self.grid_points, cell, groups=self.world_of_particle)
+                launch(kernels.inter_strand_contacts, (P, self.contact_threads), self.grid.id, cell, self.x,
+                       self.x_start, self.inv_mass, self.contact_delta, self.contact_count, cfg.particle_radius,
+                       cfg.hair_friction, N, S, self.contact_threads)
                 launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
                        cfg.relaxation, self.awake, N)
             wp.launch(kernels.solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
