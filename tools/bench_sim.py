@@ -78,7 +78,8 @@ def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
     results = wp.timing_end()
     totals: dict[str, float] = defaultdict(float)
     for r in results:
-        name = r.name.split("_cuda_kernel")[0].replace("forward", "").strip("_")
+        # A kernel built by a factory (solve_strands) is named after it: "<factory>__locals__<kernel>_<hash>".
+        name = r.name.split("_cuda_kernel")[0].replace("forward", "").strip("_").split("__locals__")[-1]
         totals[name] += r.elapsed / steps
     return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
