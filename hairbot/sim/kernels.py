@@ -6,16 +6,19 @@ worlds of a batch may hold different hairstyles with the same (S, N).
 
 Internal constraints (stretch, bending, twist) and head/comb contacts run as coloured Gauss-Seidel phases,
 deterministic without atomics. One thread block per strand runs every phase of a substep in one launch,
-with block barriers between phases (`solve_strands`): a first version swept each strand in one thread and
-was latency-bound on an H100 at 2K threads (6.7 steps/s at paper scale); a second launched one kernel per
-phase, ~1,100 launches a step at the paper's iteration counts; this one ran 130 steps/s (BENCHMARKS.md).
-After the iterations a per-strand follow-the-leader sweep makes strands exactly inextensible and settles
-contact priorities. Inter-strand contacts run once per substep, Jacobi-style, through a hash grid grouped by
-world. Strands that came to rest sleep (skip the solve) until something can touch them (`prepare_solve`):
-while the comb works one region, most of the hair rests.
+with block barriers between phases, on the strand's state held in shared memory (`solve_strands`): a first
+version swept each strand in one thread and was latency-bound on an H100 at 2K threads (6.7 steps/s at paper
+scale); a second launched one kernel per phase, ~1,100 launches a step at the paper's iteration counts; a
+third ran the block's phases on global memory (130 steps/s, BENCHMARKS.md) and waited on its round trips
+between phases. After the iterations a per-strand follow-the-leader sweep makes strands exactly inextensible
+and settles contact priorities. Inter-strand contacts run once per substep, Jacobi-style, through a hash grid
+grouped by world. Strands that came to rest sleep (skip the solve) until something can touch them
+(`prepare_solve`): while the comb works one region, most of the hair rests.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: the tile annotations of `solve_strands` name its closure's
+# vertex count, which string annotations could not resolve.
+import functools
 
 import warp as wp
 
@@ -315,17 +318,20 @@ def head_velocity(xp: wp.vec3, pose: wp.transform, pose_prev: wp.transform, inv_
 def collide_head(
     x: wp.array(dtype=wp.vec3),
     x_start: wp.array(dtype=wp.vec3),
-    p: int,
+    i: int,
     head: HeadCollider,
     pose: wp.transform,
     pose_prev: wp.transform,
     inv_dt: float,
     rec: ContactRecord,
+    p: int,
 ):
-    xp = x[p]
-    n, depth = head_contact(xp, x_start[p], head, pose, p)
+    """Vertex i of the strand's positions x (x_start at the substep start) vs the head; its contact is
+    recorded at particle p."""
+    xp = x[i]
+    n, depth = head_contact(xp, x_start[i], head, pose, p)
     if depth > 0.0:
-        x[p] = xp + n * depth
+        x[i] = xp + n * depth
         record_contact(rec, p, n, depth, head_velocity(xp, pose, pose_prev, inv_dt), head.friction, CONTACT_HEAD)
 
 
@@ -405,7 +411,7 @@ def tool_velocity(c: wp.vec3, tip0: wp.vec3, axis0: wp.vec3, tip1: wp.vec3, axis
 def collide_tool_particle(
     x: wp.array(dtype=wp.vec3),
     x_start: wp.array(dtype=wp.vec3),
-    p: int,
+    i: int,
     tool: ToolCollider,
     tip0: wp.vec3,
     axis0: wp.vec3,
@@ -414,11 +420,13 @@ def collide_tool_particle(
     radius: float,
     inv_dt: float,
     rec: ContactRecord,
+    p: int,
 ):
-    xp = x[p]
-    target, n, c, hit = tool_contact(xp, x_start[p], tool, tip0, axis0, tip1, axis1, radius, p)
+    """Vertex i of the strand (x, x_start) vs the comb; its contact is recorded at particle p."""
+    xp = x[i]
+    target, n, c, hit = tool_contact(xp, x_start[i], tool, tip0, axis0, tip1, axis1, radius, p)
     if hit:
-        x[p] = target
+        x[i] = target
         vel = tool_velocity(c, tip0, axis0, tip1, axis1, inv_dt)
         record_contact(rec, p, n, wp.length(target - xp), vel, tool.friction, CONTACT_TOOL)
 
@@ -473,9 +481,6 @@ def integrate(
     head_pose0: wp.array(dtype=wp.transform),
     head_pose1: wp.array(dtype=wp.transform),
     contact_depth: wp.array(dtype=float),
-    lam_stretch: wp.array(dtype=float),
-    lam_bend: wp.array(dtype=float),
-    lam_twist: wp.array(dtype=float),
     gravity: wp.array(dtype=wp.vec3),
     damping: float,
     dt: float,
@@ -490,9 +495,6 @@ def integrate(
     w = g // strands_per_world
     x_start[p] = x[p]
     contact_depth[p] = 0.0
-    lam_stretch[p] = 0.0
-    lam_bend[p] = 0.0
-    lam_twist[p] = 0.0
     if inv_mass[p] == 0.0:
         pose = pose_lerp(head_pose0[w], head_pose1[w], alpha)
         x[p] = wp.transform_point(pose, rest_head[p])
@@ -596,10 +598,22 @@ def prepare_solve(
 # stretch (i, i+1): colour i % 2; angle (i-k, i, i+k): colour (i // k) % 3; comb-segment (i, i+1): i % 2.
 # Lane l of a block handles vertices l, l + lanes, ...; on the CPU a block is one thread (lanes = 1), which
 # sweeps the phases in the same order, so both devices compute the same Gauss-Seidel iteration.
+#
+# The block keeps its strand's state in shared memory for the whole substep (positions, substep-start
+# positions, inverse masses, rest data, multipliers): each phase reads what neighbouring lanes wrote in the
+# previous one, and through global memory every one of the ~220 phases of a substep waited on those round
+# trips (~7 us each on an H100 at paper scale). The phase functions index these strand-local arrays by
+# vertex i; the contact record, velocities and head margins stay global, indexed by particle p = base + i.
 @wp.func_native("WP_TILE_SYNC();")
 def strand_barrier():
     """Barrier of the strand's thread block (__syncthreads on CUDA; a no-op for a one-thread CPU block)."""
     ...
+
+
+SHARED_TILE_VIEW = "return wp::array_t<typename tile_t::Type>(t.data.ptr, tile_t::Layout::Size);"
+"""A shared tile as an array over its storage. Phases index the strand's tiles through such views: a tile's
+own element assignment ends in a block barrier, which lanes in divergent branches (contacts, early outs)
+must not reach (undefined behaviour in CUDA)."""
 
 
 @wp.struct
@@ -629,14 +643,12 @@ def stretch_phase(
     alpha: float,
     relax: float,
     color: int,
-    base: int,
     lane: int,
     lanes: int,
     num_vertices: int,
 ):
     for i in range(color + 2 * lane, num_vertices - 1, 2 * lanes):
-        p = base + i
-        project_distance(x, inv_mass, p, p + 1, rest_length[p], lam, p, alpha, relax)
+        project_distance(x, inv_mass, i, i + 1, rest_length[i], lam, i, alpha, relax)
 
 
 @wp.func
@@ -649,7 +661,6 @@ def angle_phase(
     alpha: float,
     relax: float,
     color: int,
-    base: int,
     lane: int,
     lanes: int,
     num_vertices: int,
@@ -657,8 +668,7 @@ def angle_phase(
     """Bending (gap 1) or twist (the strand's gap k) angle constraints of one colour."""
     for i in range(gap + lane, num_vertices - gap, lanes):
         if (i // gap) % 3 == color:
-            p = base + i
-            project_angle(x, inv_mass, p - gap, p, p + gap, rest_angle[p], lam, p, alpha, relax)
+            project_angle(x, inv_mass, i - gap, i, i + gap, rest_angle[i], lam, i, alpha, relax)
 
 
 @wp.func
@@ -693,16 +703,16 @@ def follow_the_leader(
     a relative length error of `slip_stretch` the strand slips past the comb (its compliant tip, in reality).
     """
     # The chain is carried in registers (prev, cur): each vertex is read and written once.
-    prev = x[base]
+    prev = x[0]
     for i in range(1, num_vertices):
         p = base + i
-        cur = x[p]
-        if inv_mass[p] == 0.0:
+        cur = x[i]
+        if inv_mass[i] == 0.0:
             prev = cur
             continue
-        rest = rest_length[p - 1]
+        rest = rest_length[i - 1]
         cur = at_length(prev, cur, rest)
-        xs = x_start[p]
+        xs = x_start[i]
         if active:
             target, n, c, hit = tool_contact(cur, xs, tool, tip0, axis0, tip1, axis1, radius, p)
             if hit:
@@ -726,7 +736,7 @@ def follow_the_leader(
             cur = cur + hn * hd
             if k < 3:
                 cur = at_length(prev, cur, rest)
-        x[p] = cur
+        x[i] = cur
         prev = cur
 
 
@@ -738,6 +748,7 @@ def update_velocity(
     inv_mass: wp.array(dtype=float),
     rec: ContactRecord,
     tool_impulse: wp.array(dtype=wp.vec3),
+    i: int,
     p: int,
     w: int,
     dt: float,
@@ -749,16 +760,17 @@ def update_velocity(
     Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops.
 
     The comb's load: for particles last touching it, the mass times the net correction along the contact
-    normal (final position minus the unconstrained prediction, still in v), summed per world."""
-    vel = (x[p] - x_start[p]) / dt
+    normal (final position minus the unconstrained prediction, still in v), summed per world.
+    Vertex i of the strand (x, x_start, inv_mass) is particle p of v and the contact record."""
+    vel = (x[i] - x_start[i]) / dt
     depth = rec.depth[p]
     if depth > 0.0:
         n = rec.normal[p]
-        if rec.kind[p] == CONTACT_TOOL and inv_mass[p] > 0.0:
-            predicted = x_start[p] + v[p] * dt
-            push = wp.dot(x[p] - predicted, n)
+        if rec.kind[p] == CONTACT_TOOL and inv_mass[i] > 0.0:
+            predicted = x_start[i] + v[p] * dt
+            push = wp.dot(x[i] - predicted, n)
             if push > 0.0:
-                wp.atomic_add(tool_impulse, w, n * (push * mass_scale / inv_mass[p]))
+                wp.atomic_add(tool_impulse, w, n * (push * mass_scale / inv_mass[i]))
         vc = rec.velocity[p]
         vr = vel - vc
         vn = wp.min(wp.dot(vr, n), 0.0)
@@ -772,102 +784,123 @@ def update_velocity(
     v[p] = vel
 
 
-@wp.kernel
-def solve_strands(
-    x: wp.array(dtype=wp.vec3),
-    x_start: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    rest_length: wp.array(dtype=float),
-    rest_bend: wp.array(dtype=float),
-    rest_twist: wp.array(dtype=float),
-    gap_of_strand: wp.array(dtype=int),
-    gravity_on: wp.array(dtype=int),
-    lam_stretch: wp.array(dtype=float),
-    lam_bend: wp.array(dtype=float),
-    lam_twist: wp.array(dtype=float),
-    head: HeadCollider,
-    tool: ToolCollider,
-    tool_active: wp.array(dtype=int),
-    poses: SubstepPoses,
-    rec: ContactRecord,
-    tool_impulse: wp.array(dtype=wp.vec3),
-    params: StrandSolveParams,
-    resting: wp.array(dtype=int),
-    awake: wp.array(dtype=int),
-    num_vertices: int,
-    strands_per_world: int,
-    lanes: int,
-):
-    """One substep's constraint solve of strand g by the `lanes` threads of its block (launch dim
-    (strands, lanes), block_dim = lanes): iterations of bending, twist, stretch, head/comb particle and
-    comb-segment contacts; the follow-the-leader sweep; the velocity update with friction.
-
-    A strand that came to rest (every particle stopped in its last solve) sleeps: it is skipped while nothing
-    can touch it (`awake`, from `prepare_solve` and the inter-strand contacts). Its positions then equal
-    their substep start and its velocities stay zero."""
-    g, lane = wp.tid()
-    if params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0:
-        return  # the whole block: g is the block's strand
+@functools.cache
+def solve_strands(num_vertices: int) -> wp.Kernel:
+    """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants)."""
     N = num_vertices
-    base = g * N
-    w = g // strands_per_world
-    if lane == 0:
-        resting[g] = int(params.sleep_at_rest != 0 and gravity_on[g] == 0)  # until a particle keeps moving
-    active = tool_active[w] != 0
-    gap = gap_of_strand[g]
-    inv_dt = 1.0 / params.dt
-    pose = poses.head[w]
-    pose_prev = poses.head_prev[w]
-    tip0 = poses.tip0[w]
-    axis0 = poses.axis0[w]
-    tip1 = poses.tip1[w]
-    axis1 = poses.axis1[w]
-    strand_barrier()  # lane 0's resting flag before any lane clears it
-    iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
-    for it in range(iterations):
-        if it < params.bending_iterations:
-            for color in range(3):
-                angle_phase(x, inv_mass, rest_bend, lam_bend, 1, params.alpha_bend, params.relax, color, base,
-                            lane, lanes, N)
-                strand_barrier()
-        if it < params.twist_iterations:
-            for color in range(3):
-                angle_phase(x, inv_mass, rest_twist, lam_twist, gap, params.alpha_twist, params.relax, color,
-                            base, lane, lanes, N)
-                strand_barrier()
-        if it < params.stretch_iterations:  # last: the strand leaves each iteration near its length
-            for color in range(2):
-                stretch_phase(x, inv_mass, rest_length, lam_stretch, params.alpha_stretch, params.relax, color,
-                              base, lane, lanes, N)
-                strand_barrier()
-        for i in range(lane, N, lanes):  # head and comb contacts of every free particle
-            p = base + i
-            if inv_mass[p] != 0.0:
-                collide_head(x, x_start, p, head, pose, pose_prev, inv_dt, rec)
-                if active:
-                    collide_tool_particle(x, x_start, p, tool, tip0, axis0, tip1, axis1, params.radius, inv_dt,
-                                          rec)
-        strand_barrier()
-        if active:  # strand segments against the comb's core, so the comb cannot pass between two vertices
-            for color in range(2):
-                for i in range(color + 2 * lane, N - 1, 2 * lanes):
-                    collide_tool_segment(x, inv_mass, base + i, base + i + 1, tool, tip1, axis1, params.radius)
-                strand_barrier()
-    if params.inextensible != 0:
+
+    @wp.func_native(SHARED_TILE_VIEW)
+    def view(t: wp.tile(dtype=wp.vec3, shape=(N,))) -> wp.array(dtype=wp.vec3): ...
+
+    @wp.func_native(SHARED_TILE_VIEW)
+    def view(t: wp.tile(dtype=float, shape=(N,))) -> wp.array(dtype=float): ...  # noqa: F811 (overload)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def solve_strands(
+        x: wp.array(dtype=wp.vec3),
+        x_start: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        inv_mass: wp.array(dtype=float),
+        rest_length: wp.array(dtype=float),
+        rest_bend: wp.array(dtype=float),
+        rest_twist: wp.array(dtype=float),
+        gap_of_strand: wp.array(dtype=int),
+        gravity_on: wp.array(dtype=int),
+        head: HeadCollider,
+        tool: ToolCollider,
+        tool_active: wp.array(dtype=int),
+        poses: SubstepPoses,
+        rec: ContactRecord,
+        tool_impulse: wp.array(dtype=wp.vec3),
+        params: StrandSolveParams,
+        resting: wp.array(dtype=int),
+        awake: wp.array(dtype=int),
+        strands_per_world: int,
+        lanes: int,
+    ):
+        """One substep's constraint solve of strand g by the `lanes` threads of its block (launch dim
+        (strands, lanes), block_dim = lanes): iterations of bending, twist, stretch, head/comb particle and
+        comb-segment contacts; the follow-the-leader sweep; the velocity update with friction.
+
+        A strand that came to rest (every particle stopped in its last solve) sleeps: it is skipped while
+        nothing can touch it (`awake`, from `prepare_solve` and the inter-strand contacts). Its positions then
+        equal their substep start and its velocities stay zero."""
+        g, lane = wp.tid()
+        if params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0:
+            return  # the whole block: g is the block's strand
+        base = g * N
+        w = g // strands_per_world
+        # "_s": the strand's copy in shared memory, indexed by vertex. Only the positions go back.
+        x_tile = wp.tile_load(x, shape=(N,), offset=(base,), storage="shared")
+        x_s = view(x_tile)
+        x_start_s = view(wp.tile_load(x_start, shape=(N,), offset=(base,), storage="shared"))
+        inv_mass_s = view(wp.tile_load(inv_mass, shape=(N,), offset=(base,), storage="shared"))
+        rest_length_s = view(wp.tile_load(rest_length, shape=(N,), offset=(base,), storage="shared"))
+        rest_bend_s = view(wp.tile_load(rest_bend, shape=(N,), offset=(base,), storage="shared"))
+        rest_twist_s = view(wp.tile_load(rest_twist, shape=(N,), offset=(base,), storage="shared"))
+        # The multipliers live one substep: they start at zero and never leave the block.
+        lam_stretch = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        lam_bend = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        lam_twist = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        active = tool_active[w] != 0
+        gap = gap_of_strand[g]
+        inv_dt = 1.0 / params.dt
+        pose = poses.head[w]
+        pose_prev = poses.head_prev[w]
+        tip0 = poses.tip0[w]
+        axis0 = poses.axis0[w]
+        tip1 = poses.tip1[w]
+        axis1 = poses.axis1[w]
         if lane == 0:
-            follow_the_leader(x, x_start, inv_mass, rest_length, head, tool, active, pose, pose_prev, tip0, axis0,
-                              tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base, N)
-        strand_barrier()
-    rest_speed = params.rest_speed
-    if gravity_on[g] != 0:
-        rest_speed = 0.0
-    for i in range(lane, N, lanes):
-        p = base + i
-        update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, p, w, params.dt, params.mass_scale,
-                        rest_speed)
-        if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
-            resting[g] = 0
+            resting[g] = int(params.sleep_at_rest != 0 and gravity_on[g] == 0)  # until a particle keeps moving
+        strand_barrier()  # lane 0's resting flag before any lane clears it
+        iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
+        for it in range(iterations):
+            if it < params.bending_iterations:
+                for color in range(3):
+                    angle_phase(x_s, inv_mass_s, rest_bend_s, lam_bend, 1, params.alpha_bend, params.relax, color,
+                                lane, lanes, N)
+                    strand_barrier()
+            if it < params.twist_iterations:
+                for color in range(3):
+                    angle_phase(x_s, inv_mass_s, rest_twist_s, lam_twist, gap, params.alpha_twist, params.relax,
+                                color, lane, lanes, N)
+                    strand_barrier()
+            if it < params.stretch_iterations:  # last: the strand leaves each iteration near its length
+                for color in range(2):
+                    stretch_phase(x_s, inv_mass_s, rest_length_s, lam_stretch, params.alpha_stretch, params.relax,
+                                  color, lane, lanes, N)
+                    strand_barrier()
+            for i in range(lane, N, lanes):  # head and comb contacts of every free particle
+                p = base + i
+                if inv_mass_s[i] != 0.0:
+                    collide_head(x_s, x_start_s, i, head, pose, pose_prev, inv_dt, rec, p)
+                    if active:
+                        collide_tool_particle(x_s, x_start_s, i, tool, tip0, axis0, tip1, axis1, params.radius,
+                                              inv_dt, rec, p)
+            strand_barrier()
+            if active:  # strand segments against the comb's core, so the comb cannot pass between two vertices
+                for color in range(2):
+                    for i in range(color + 2 * lane, N - 1, 2 * lanes):
+                        collide_tool_segment(x_s, inv_mass_s, i, i + 1, tool, tip1, axis1, params.radius)
+                    strand_barrier()
+        if params.inextensible != 0:
+            if lane == 0:
+                follow_the_leader(x_s, x_start_s, inv_mass_s, rest_length_s, head, tool, active, pose, pose_prev,
+                                  tip0, axis0, tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base,
+                                  N)
+            strand_barrier()
+        rest_speed = params.rest_speed
+        if gravity_on[g] != 0:
+            rest_speed = 0.0
+        for i in range(lane, N, lanes):
+            update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, i, base + i, w, params.dt,
+                            params.mass_scale, rest_speed)
+            if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
+                resting[g] = 0
+        wp.tile_store(x, x_tile, offset=(base,))
+
+    return solve_strands
 
 
 @wp.kernel

@@ -174,7 +174,6 @@ class HairSolver:
         self.rest_twist = scalar(rest_twist.astype(np.float32))
         self.rest_head = vec3(rest)
         self.twist_gap = scalar(np.repeat(np.asarray(gaps, np.int32), S), dtype=int)
-        self.lam = [wp.zeros(P, dtype=float, device=dev) for _ in range(3)]
         gravity_on = np.full(W * S, 1 if cfg.gravity_mode == "always" else 0, dtype=np.int32)
         self.gravity_on = scalar(gravity_on, dtype=int)
         # Sleeping strands (SimConfig.sleep_at_rest): every strand is solved at least once before it may rest.
@@ -317,8 +316,8 @@ class HairSolver:
         h = cfg.substep_dt
         dev = self.device
         self.tool_impulse.zero_()
-        lam_s, lam_b, lam_t = self.lam
         lanes = self.lanes_per_strand
+        solve_strands = kernels.solve_strands(N)
 
         def launch(kernel, dim, *inputs):
             wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
@@ -328,8 +327,8 @@ class HairSolver:
             launch(kernels.interpolate_poses, W, self.head_pose0, self.head_pose1, self.tool_tip0,
                    self.tool_axis0, self.tool_tip1, self.tool_axis1, a0, a1, self.poses)
             launch(kernels.integrate, P, self.x, self.v, self.x_start, self.inv_mass, self.rest_head,
-                   self.gravity_on, self.head_pose0, self.head_pose1, self.contacts.depth, lam_s, lam_b, lam_t,
-                   self.gravity, cfg.damping, h, a1, N, S)
+                   self.gravity_on, self.head_pose0, self.head_pose1, self.contacts.depth, self.gravity,
+                   cfg.damping, h, a1, N, S)
             self.awake.zero_()
             launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.head_collider, self.tool_collider,
                    self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake,
@@ -343,11 +342,11 @@ class HairSolver:
                        cfg.hair_friction, N, S, self.contact_threads)
                 launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
                        cfg.relaxation, self.awake, N)
-            wp.launch(kernels.solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
+            wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
-                              self.rest_twist, self.twist_gap, self.gravity_on, lam_s, lam_b, lam_t,
-                              self.head_collider, self.tool_collider, self.tool_active, self.poses, self.contacts,
-                              self.tool_impulse, self._strand_params, self.resting, self.awake, N, S, lanes])
+                              self.rest_twist, self.twist_gap, self.gravity_on, self.head_collider,
+                              self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
+                              self._strand_params, self.resting, self.awake, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    cfg.gravity_threshold, N, S)
