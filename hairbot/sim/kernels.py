@@ -785,8 +785,12 @@ def update_velocity(
 
 
 @functools.cache
-def solve_strands(num_vertices: int) -> wp.Kernel:
-    """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants)."""
+def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
+    """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants).
+
+    `fast_math` (the solver sets it on CUDA) compiles approximate division and square root: on an H100 it
+    halved this kernel's time at paper scale (BENCHMARKS.md). The CPU keeps IEEE arithmetic, so its results
+    stay reproducible to the bit across versions of this code."""
     N = num_vertices
 
     @wp.func_native(SHARED_TILE_VIEW)
@@ -795,7 +799,7 @@ def solve_strands(num_vertices: int) -> wp.Kernel:
     @wp.func_native(SHARED_TILE_VIEW)
     def view(t: wp.tile(dtype=float, shape=(N,))) -> wp.array(dtype=float): ...  # noqa: F811 (overload)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, module_options={"fast_math": fast_math})
     def solve_strands(
         x: wp.array(dtype=wp.vec3),
         x_start: wp.array(dtype=wp.vec3),

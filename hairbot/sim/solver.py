@@ -317,7 +317,7 @@ class HairSolver:
         dev = self.device
         self.tool_impulse.zero_()
         lanes = self.lanes_per_strand
-        solve_strands = kernels.solve_strands(N)
+        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda)
 
         def launch(kernel, dim, *inputs):
             wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
