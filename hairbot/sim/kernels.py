@@ -971,6 +971,12 @@ def inter_strand_contacts(
         if threads_per_particle > 1:
             offset = wp.vec3(float(c % 3 - 1), float((c // 3) % 3 - 1), float(c // 9 - 1))
             centre = (own + offset + wp.vec3(0.5, 0.5, 0.5)) * cell_width
+            # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
+            half = 0.5 * cell_width
+            near = wp.vec3(wp.max(wp.abs(xp[0] - centre[0]) - half, 0.0), wp.max(wp.abs(xp[1] - centre[1]) - half, 0.0),
+                           wp.max(wp.abs(xp[2] - centre[2]) - half, 0.0))
+            if wp.length(near) >= reach + SLACK_ROUNDING:
+                continue
         query = wp.hash_grid_query(grid, centre, query_radius, w)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
