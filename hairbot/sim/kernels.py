@@ -555,7 +555,6 @@ def interpolate_poses(
 def prepare_solve(
     x_start: wp.array(dtype=wp.vec3),
     gravity_on: wp.array(dtype=int),
-    head: HeadCollider,
     tool: ToolCollider,
     tool_active: wp.array(dtype=int),
     head_pose0: wp.array(dtype=wp.transform),
@@ -566,16 +565,15 @@ def prepare_solve(
     num_vertices: int,
     strands_per_world: int,
 ):
-    """Each particle's head and comb slacks for this substep, and the strands something may touch: awake
-    (reset to 0 before) marks a strand whose gravity is on, whose head moves this step, or one of whose
-    particles the comb could reach without moving (its comb slack is under half its longer segment, so
-    neither it nor a segment through it can touch the comb's core)."""
+    """Each particle's comb slack for this substep, and the strands something may touch: awake (reset to 0
+    before) marks a strand whose gravity is on, whose head moves this step, or one of whose particles the
+    comb could reach without moving (its comb slack is under half its longer segment, so neither it nor a
+    segment through it can touch the comb's core)."""
     p = wp.tid()
     g = p // num_vertices
     w = g // strands_per_world
     i = p - g * num_vertices
     xs = x_start[p]
-    head.slack[p] = head_slack(xs, head, poses.head[w], p)
     touchable = gravity_on[g] != 0 or not (head_pose0[w] == head_pose1[w])  # (Warp has == only)
     if tool_active[w] != 0:
         slack = tool_slack(xs, tool, poses.tip0[w], poses.axis0[w], poses.tip1[w], poses.axis1[w], radius)
@@ -857,7 +855,9 @@ def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
         axis1 = poses.axis1[w]
         if lane == 0:
             resting[g] = int(params.sleep_at_rest != 0 and gravity_on[g] == 0)  # until a particle keeps moving
-        strand_barrier()  # lane 0's resting flag before any lane clears it
+        for i in range(lane, N, lanes):  # here, not in prepare_solve: sleeping strands need no head slack
+            head.slack[base + i] = head_slack(x_start_s[i], head, pose, base + i)
+        strand_barrier()  # lane 0's resting flag before any lane clears it; all slacks before follow-the-leader
         iterations = wp.max(params.stretch_iterations, wp.max(params.bending_iterations, params.twist_iterations))
         for it in range(iterations):
             if it < params.bending_iterations:

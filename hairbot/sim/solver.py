@@ -330,9 +330,8 @@ class HairSolver:
                    self.gravity_on, self.head_pose0, self.head_pose1, self.contacts.depth, self.gravity,
                    cfg.damping, h, a1, N, S)
             self.awake.zero_()
-            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.head_collider, self.tool_collider,
-                   self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake,
-                   N, S)
+            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.tool_collider, self.tool_active,
+                   self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake, N, S)
             if self.grid is not None:
                 launch(kernels.finite_grid_points, P, self.x, self.grid_points)
                 cell = 2.0 * cfg.particle_radius  # one contact distance: a particle's partners lie in 27 cells
