@@ -958,7 +958,7 @@ def inter_strand_contacts(
     g = p // num_vertices
     w = g // strands_per_world
     reach = 2.0 * radius
-    own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))
+    own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))  # its cell
     queries = NEIGHBOUR_CELLS
     query_radius = 0.25 * cell_width  # within the cell around a cell's centre: the query visits that cell alone
     if threads_per_particle == 1:
@@ -972,9 +972,7 @@ def inter_strand_contacts(
             offset = wp.vec3(float(c % 3 - 1), float((c // 3) % 3 - 1), float(c // 9 - 1))
             centre = (own + offset + wp.vec3(0.5, 0.5, 0.5)) * cell_width
             # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
-            half = 0.5 * cell_width
-            near = wp.vec3(wp.max(wp.abs(xp[0] - centre[0]) - half, 0.0), wp.max(wp.abs(xp[1] - centre[1]) - half, 0.0),
-                           wp.max(wp.abs(xp[2] - centre[2]) - half, 0.0))
+            near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * cell_width), wp.vec3(0.0))
             if wp.length(near) >= reach + SLACK_ROUNDING:
                 continue
         query = wp.hash_grid_query(grid, centre, query_radius, w)
