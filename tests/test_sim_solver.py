@@ -389,3 +389,37 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
     assert row["steps_per_s"] > 0 and row["comb_in_hair_from_step"] > 0
     kernels = row["kernel_ms_per_step"]
     assert {"solve_strands", "integrate"} <= set(kernels) and all(ms >= 0.0 for ms in kernels.values())
+
+
+def test_contact_workload_counts_match_brute_force_pairs():
+    import sys
+
+    from hairbot.robot.model import REPO_ROOT
+
+    sys.path.insert(0, str(REPO_ROOT / "tools"))
+    from contact_workload import workload
+
+    hair = spiky_hair(strands=80, vertices=12, length=0.08)
+    solver = HairSolver(hair, scheduled(), device="cpu")
+    comb_sweep(solver, hair, 12)  # the comb pushes strands into their neighbours
+    stats = workload(solver)
+    # Brute force over all pairs, from integrate()'s prediction.
+    cfg, n = solver.config, solver.num_vertices
+    h = cfg.substep_dt
+    x = solver.x.numpy().astype(np.float64)
+    free = (solver.inv_mass.numpy() > 0.0)[:, None]
+    falling = np.repeat(solver.gravity_on.numpy(), n)[:, None]
+    assert 0 < falling.sum() < len(x)
+    pred = x + free * (solver.v.numpy() * cfg.damping + np.asarray(cfg.gravity) * h * falling) * h
+    moving = np.linalg.norm(pred - x, axis=1) > 1e-6
+    dist = np.linalg.norm(pred[:, None] - pred[None], axis=-1)
+    start = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    strand = np.arange(len(x)) // n
+    other = strand[:, None] != strand[None]
+    reach = 2.0 * cfg.particle_radius
+    within = (dist < reach) & other
+    touching = within & (dist < np.minimum(reach, start))
+    assert stats["moving"] == moving.sum() > 0
+    assert stats["within_2r"]["mean"] == pytest.approx(within[moving].sum(axis=1).mean(), rel=1e-6)
+    assert stats["contacts"]["mean"] == pytest.approx(touching[moving].sum(axis=1).mean(), rel=1e-6)
+    assert stats["candidates"]["mean"] >= stats["within_2r"]["mean"]

@@ -1,0 +1,119 @@
+"""The inter-strand contacts' workload along the demo stroke: how many particles query the contact grid, and
+how many candidates, partners within 2 r and contacts each finds.
+
+    python tools/contact_workload.py --preset cpu-small --at 40 60
+    python tools/contact_workload.py --preset paper --at 38 45 60 --json out/contact_workload.json
+
+At each step in `--at` it replays the next substep's prediction (x_start = x, x += v h, as `integrate` does)
+and walks the same grid query as `hairbot.sim.kernels.inter_strand_contacts`, counting instead of
+correcting. The counts say what the kernel's time is made of: a thread's serial work is its candidates; the
+total is moving particles x candidates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
+from hairbot.sim import HairSolver, SimConfig, kernels
+from hairbot.sim.demo import PRESET_SIZES, demo_stroke
+from hairbot.sim.rollout import tool_pose_at
+
+
+@wp.kernel
+def count_contacts(grid: wp.uint64, x: wp.array(dtype=wp.vec3), x_start: wp.array(dtype=wp.vec3), radius: float,
+                   num_vertices: int, strands_per_world: int, out: wp.array(dtype=wp.vec3)):
+    """Per moving particle: (candidates the query returns, other-strand partners within 2 r, contacts)."""
+    p = wp.tid()
+    if not kernels.particle_moving(x, x_start, p):
+        return
+    g = p // num_vertices
+    reach = 2.0 * radius
+    found = wp.vec3(0.0, 0.0, 0.0)
+    query = wp.hash_grid_query(grid, x[p], reach, g // strands_per_world)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        found[0] += 1.0
+        if j // num_vertices == g:
+            continue
+        dist = wp.length(x[p] - x[j])
+        if dist < reach:
+            found[1] += 1.0
+            if dist < wp.min(reach, wp.length(x_start[p] - x_start[j])):
+                found[2] += 1.0
+    out[p] = found
+
+
+def workload(solver: HairSolver) -> dict:
+    """Counts for the substep that would follow the solver's current state."""
+    cfg = solver.config
+    h = cfg.substep_dt
+    dev = solver.device
+    x = solver.x.numpy()
+    per_particle = solver.num_strands * solver.num_vertices
+    gravity = np.repeat(solver.gravity.numpy(), per_particle, axis=0)
+    gravity_on = np.repeat(solver.gravity_on.numpy(), solver.num_vertices)[:, None]
+    free = (solver.inv_mass.numpy() > 0.0)[:, None]  # pinned particles follow the (here resting) head
+    predicted = x + free * (solver.v.numpy() * cfg.damping + gravity * (h * gravity_on)) * h  # as integrate()
+    xs = wp.array(x, dtype=wp.vec3, device=dev)
+    xp = wp.array(predicted, dtype=wp.vec3, device=dev)
+    grid = wp.HashGrid(128, 128, 128, device=dev)
+    grid.build(xp, 2.0 * cfg.particle_radius, groups=solver.world_of_particle)
+    out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
+    wp.launch(count_contacts, len(x), inputs=[grid.id, xp, xs, cfg.particle_radius, solver.num_vertices,
+                                              solver.num_strands, out], device=dev)
+    counts = out.numpy()
+    moving = counts[:, 0] > 0
+    stats = {"particles": len(x), "moving": int(moving.sum()),
+             "gravity_strands": int(solver.gravity_on.numpy().sum()),
+             "resting_strands": int(solver.resting.numpy().sum())}
+    for k, name in enumerate(("candidates", "within_2r", "contacts")):
+        c = counts[moving, k] if moving.any() else np.zeros(1)
+        stats[name] = {"mean": float(c.mean()), "p95": float(np.percentile(c, 95)), "max": float(c.max())}
+    stats["candidate_checks"] = float(counts[:, 0].sum())
+    return stats
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--preset", default="cpu-small", choices=sorted(PRESET_SIZES))
+    parser.add_argument("--style", default=TRAIN_STYLES[0])
+    parser.add_argument("--strands", type=int, default=None)
+    parser.add_argument("--vertices", type=int, default=None)
+    parser.add_argument("--at", type=int, nargs="+", default=[40, 60], help="steps of the stroke to count at")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
+    hair = make_hairstyle(args.style, num_strands=strands, num_vertices=vertices, seed=0)
+    solver = HairSolver(hair.positions, SimConfig.preset(args.preset), twist_gap=hair.twist_gap, device=args.device)
+    stroke = demo_stroke(solver.head)
+    tip, axis, _ = tool_pose_at(stroke, 0.0)
+    solver.set_tool(tip, axis, teleport=True)
+    rows = []
+    for k in range(1, max(args.at) + 1):
+        tip, axis, _ = tool_pose_at(stroke, k * solver.config.dt)
+        solver.set_tool(tip, axis)
+        solver.step()
+        if k in args.at:
+            row = {"step": k, **workload(solver)}
+            rows.append(row)
+            c = row["candidates"]
+            print(f"step {k:4d}: {row['moving']:7d} of {row['particles']} particles query the grid "
+                  f"({row['gravity_strands']} strands with gravity, {row['resting_strands']} asleep); per query "
+                  f"{c['mean']:.0f} candidates (p95 {c['p95']:.0f}, max {c['max']:.0f}), "
+                  f"{row['within_2r']['mean']:.0f} within 2 r, {row['contacts']['mean']:.1f} contacts; "
+                  f"{row['candidate_checks']:.3g} candidate checks", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"preset": args.preset, "style": args.style, "device": args.device,
+                                         "strands": strands, "vertices": vertices, "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
