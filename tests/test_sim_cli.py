@@ -21,7 +21,7 @@ def test_hairbot_sim_writes_strands_renders_and_checks(tmp_path):
     for key in ("max_stretch", "max_head_penetration_m", "max_root_drift_m", "steps", "wall_s"):
         assert key in summary, key
     assert summary["steps"] == 30 and summary["max_stretch"] < 0.01 and summary["max_root_drift_m"] < 1e-6
-    assert summary["max_head_penetration_m"] < 1e-3
+    assert summary["max_head_penetration_m"] < 1e-3 and summary["max_tool_penetration_m"] < 1e-3
     initial, final = load_hair(out / "initial.npz"), load_hair(out / "final.npz")
     assert initial.positions.shape == final.positions.shape == (30, 10, 3)
     np.testing.assert_allclose(final.positions[:, 0], initial.positions[:, 0], atol=1e-6)

@@ -68,3 +68,13 @@ def test_paper_preset_keeps_styles_with_short_root_segments_at_rest(style):
     x = solver.positions()[0]
     assert checks.max_stretch(x, hair.positions) < 1e-3
     assert checks.strand_displacement(x, hair.positions).max() < 1e-4
+
+
+def test_tool_penetration_is_the_deepest_free_vertex_inside_the_comb():
+    # Comb along z through the origin, radius 4 mm; a strand whose pinned root vertex sits 1 mm from the
+    # comb's axis (a tip pressed onto the scalp reaches it) and whose third vertex sits 3 mm from it.
+    strand = np.array([[[0.001, 0.0, 0.01], [0.02, 0.0, 0.01], [0.0, 0.003, 0.02], [0.02, 0.02, 0.02]]])
+    tip, axis = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    assert checks.tool_penetration(strand, tip, axis, 0.16, 0.004) == pytest.approx(0.001)
+    assert checks.tool_penetration(strand, tip, axis, 0.16, 0.004, pinned=0) == pytest.approx(0.003)
+    assert checks.tool_penetration(strand + [0.0, 0.0, -0.05], tip, axis, 0.16, 0.004) == 0.0  # below the tip

@@ -21,9 +21,12 @@ def head_penetration(head: HeadModel, positions: np.ndarray, pinned: int = 2) ->
     return float(max(0.0, -head.sdf(free).min()))
 
 
-def tool_penetration(positions: np.ndarray, tip: np.ndarray, axis: np.ndarray, length: float, radius: float) -> float:
-    """Deepest vertex inside the comb capsule (tip, unit axis, length, radius), m (0 if none)."""
-    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+def tool_penetration(positions: np.ndarray, tip: np.ndarray, axis: np.ndarray, length: float, radius: float,
+                     pinned: int = 2) -> float:
+    """Deepest vertex inside the comb capsule (tip, unit axis, length, radius), m (0 if none), skipping the
+    `pinned` scalp vertices: the solver cannot move them, so a comb tip pressed onto the scalp reaches them
+    (what the comb may do to the scalp is the safety layer's force limit, not a solver property)."""
+    p = np.asarray(positions, dtype=np.float64)[..., pinned:, :].reshape(-1, 3)
     tip, axis = np.asarray(tip, dtype=np.float64), np.asarray(axis, dtype=np.float64)
     s = np.clip((p - tip) @ axis, 0.0, length)
     dist = np.linalg.norm(p - (tip + s[:, None] * axis), axis=1)

@@ -75,7 +75,7 @@ def run_stroke(
             if active:
                 report.max_tool_penetration_m = max(
                     report.max_tool_penetration_m,
-                    checks.tool_penetration(x, tip, axis, cfg.tool_length, cfg.tool_radius),
+                    checks.tool_penetration(x, tip, axis, cfg.tool_length, cfg.tool_radius, pinned),
                 )
         if on_step is not None:
             on_step(step, solver)
