@@ -262,31 +262,6 @@ def test_a_moving_strand_wakes_the_sleeping_strand_it_pushes():
     assert np.abs(np.delete(after, [a, b], axis=0) - np.delete(hair, [a, b], axis=0)).max() < 1e-3
 
 
-def test_resting_hair_holds_under_a_touch_lighter_than_the_contact_slop():
-    # Two straight strands 3 mm apart (closer than 2 r): strand 0 is pushed toward strand 1.
-    roots, normals = default_head().sample_surface(1, np.random.default_rng(0))
-    side = np.cross(normals[0], [0.0, 0.0, 1.0])
-    side /= np.linalg.norm(side)
-    a = roots[0] + normals[0] * np.linspace(0.0, 0.06, 12)[:, None]
-    hair = np.stack([a, a + side * 0.003]).astype(np.float32)
-    gap = lambda x: np.linalg.norm(x[0, 2:, None] - x[1, None, 2:], axis=-1).min()  # noqa: E731
-    finals = {}
-    for speed in (0.005, 0.05):  # m/s: a share of 5 um per substep, under the 20 um slop; then 50 um, over it
-        for slop in (0.0, 2e-5):
-            solver = HairSolver(hair, scheduled(gravity_mode="off", contact_slop=slop), device="cpu")
-            start = run(solver, 1)[0]
-            push = np.zeros((1, 2, 12, 3))
-            push[0, 0, 2:] = side * speed
-            solver.set_state(dataclasses.replace(solver.get_state(), velocities=push))
-            gaps = [gap(run(solver, 1)[0]) for _ in range(20)]
-            finals[speed, slop] = start, solver.positions()[0]
-            assert min(gaps) > gap(start) - 1e-6  # never pressed into each other, with or without the slop
-    (start, light), (start_slop, light_slop) = finals[0.005, 0.0], finals[0.005, 2e-5]
-    assert np.abs(light[1] - start[1]).max() > 1e-5  # without the slop the light push passes on
-    assert np.array_equal(light_slop[1], start_slop[1])  # with it the touched strand holds, to the bit
-    assert np.array_equal(finals[0.05, 0.0][1], finals[0.05, 2e-5][1])  # a firmer push: the slop changes nothing
-
-
 def test_sleeping_hair_follows_a_moving_head():
     hair = spiky_hair()
     solver = HairSolver(hair, scheduled(), device="cpu")
@@ -382,7 +357,7 @@ def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
         delta, count = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.zeros(n, dtype=float, device="cpu")
         wp.launch(kernels.inter_strand_contacts, (n, threads), device="cpu",
                   inputs=[grid.id, 2.0 * radius, arr(x), arr(x_start), arr(inv_mass, float), delta, count, radius,
-                          0.1, 0.0, vertices, strands, threads])
+                          0.1, vertices, strands, threads])
         results.append((delta.numpy(), count.numpy()))
     (d1, c1), (d27, c27) = results
     assert c1.sum() > 10 * n  # dense: most particles have partners in several cells

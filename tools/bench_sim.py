@@ -34,7 +34,7 @@ three multipliers written+read; contact record written+read. (The hash grid's so
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool) -> HairSolver:
-    cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep, contact_slop=args.contact_slop)
+    cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
     strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
@@ -123,7 +123,6 @@ def main() -> None:
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
                         help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
-    parser.add_argument("--contact-slop", type=float, default=0.0, help="SimConfig.contact_slop, m per substep")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -176,7 +175,6 @@ def write_result(args: argparse.Namespace, device, rows: list[dict]) -> None:
         "preset": args.preset,
         "style": args.style,
         "inter_strand_contacts": not args.no_contacts,
-        "contact_slop": args.contact_slop,
         "rows": rows,
     }
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -87,13 +87,11 @@ def main() -> None:
     parser.add_argument("--strands", type=int, default=None)
     parser.add_argument("--vertices", type=int, default=None)
     parser.add_argument("--at", type=int, nargs="+", default=[40, 60], help="steps of the stroke to count at")
-    parser.add_argument("--contact-slop", type=float, default=0.0, help="SimConfig.contact_slop, m per substep")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
     hair = make_hairstyle(args.style, num_strands=strands, num_vertices=vertices, seed=0)
-    cfg = SimConfig.preset(args.preset).replace(contact_slop=args.contact_slop)
-    solver = HairSolver(hair.positions, cfg, twist_gap=hair.twist_gap, device=args.device)
+    solver = HairSolver(hair.positions, SimConfig.preset(args.preset), twist_gap=hair.twist_gap, device=args.device)
     stroke = demo_stroke(solver.head)
     tip, axis, _ = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, teleport=True)
@@ -114,8 +112,7 @@ def main() -> None:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"preset": args.preset, "style": args.style, "device": args.device,
-                                         "strands": strands, "vertices": vertices,
-                                         "contact_slop": args.contact_slop, "rows": rows}, indent=1))
+                                         "strands": strands, "vertices": vertices, "rows": rows}, indent=1))
 
 
 if __name__ == "__main__":

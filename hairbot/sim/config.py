@@ -80,11 +80,6 @@ class SimConfig:
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
     paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
     over the whole head; 0 turns it off."""
-    contact_slop: float = 0.0
-    """Inter-strand pushes on a resting particle smaller than this, m per substep, leave it in place: its
-    moving partner takes the whole correction, as from an obstacle (ours; off by default, an experiment).
-    Dense hair passes the comb's push on through its packing: at paper scale 45 % of the particles move
-    0.25 s into the demo stroke; resting hair that holds under light touches stays asleep. 0 turns it off."""
     sleep_at_rest: bool = True
     """A strand whose particles all stopped (see `rest_speed`; never with gravity on) skips the solve until
     something can touch it: the comb within reach, a contact from a moving strand, its gravity turning on or
@@ -113,7 +108,6 @@ class SimConfig:
         need(0.0 < self.relaxation <= 2.0, "relaxation", "in (0, 2]")
         need(self.twist_gap >= 2, "twist_gap", ">= 2")
         need(self.rest_speed >= 0, "rest_speed", ">= 0")
-        need(self.contact_slop >= 0, "contact_slop", ">= 0")
         for f in ("head_friction", "tool_friction", "hair_friction"):
             need(getattr(self, f) >= 0, f, ">= 0")
         need(self.tool_radius > 0 and self.tool_length > 0, "tool_radius", "tool radius and length > 0")

@@ -933,7 +933,6 @@ def inter_strand_contacts(
     count: wp.array(dtype=float),
     radius: float,
     friction: float,
-    slop: float,
     num_vertices: int,
     strands_per_world: int,
     threads_per_particle: int,
@@ -945,9 +944,7 @@ def inter_strand_contacts(
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
     Only pairs with a moving particle can newly approach, so only moving particles query the grid (most of
     the hair rests during a stroke); a moving particle writes its own share and scatters the other share to
-    a resting partner (a moving partner handles its own), unless that share is under `slop`: then the resting
-    partner holds like an obstacle and the moving particle takes the whole correction. Corrections are
-    averaged per particle (Jacobi).
+    a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
 
     On CUDA each cell is its own thread: at the paper's density a 2 r ball holds ~100 particles and the 27
     cells several hundred, and one thread walking them all waited on each load in turn (on an H100 this
@@ -1002,12 +999,8 @@ def inter_strand_contacts(
             acc = acc + corr * (wp_ / (wp_ + wj))
             n_acc += 1.0
             if wj > 0.0 and not particle_moving(x, x_start, j):
-                share = corr * (wj / (wp_ + wj))
-                if wp.length(share) < slop:
-                    acc = acc + share  # a light touch: the resting partner holds, p takes the whole correction
-                else:
-                    wp.atomic_add(delta, j, -share)
-                    wp.atomic_add(count, j, 1.0)
+                wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
+                wp.atomic_add(count, j, 1.0)
     if n_acc > 0.0:
         wp.atomic_add(delta, p, acc)
         wp.atomic_add(count, p, n_acc)

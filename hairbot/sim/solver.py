@@ -338,7 +338,7 @@ class HairSolver:
                 self.grid.build(self.grid_points, cell, groups=self.world_of_particle)
                 launch(kernels.inter_strand_contacts, (P, self.contact_threads), self.grid.id, cell, self.x,
                        self.x_start, self.inv_mass, self.contact_delta, self.contact_count, cfg.particle_radius,
-                       cfg.hair_friction, cfg.contact_slop, N, S, self.contact_threads)
+                       cfg.hair_friction, N, S, self.contact_threads)
                 launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
                        cfg.relaxation, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
