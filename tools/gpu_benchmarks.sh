@@ -5,8 +5,10 @@
 #   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE [STEP ...]]   # DEVICE defaults to cuda:0; STEPs: some of
 #                                                                # sim cuda_tests metrics scene datagen (all)
 #
-# At most 9 minutes (the limits add up to 540 s), to fit one 10-minute device call with the wheel install; on
-# a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth dynamics in ~10 s.
+# The limits add up to 720 s, more than one 10-minute device call: run `sim cuda_tests metrics scene` (390 s)
+# and `datagen` (330 s: a warm-up stroke, then 32 strokes of ~2,000 scene steps at paper scale) as two calls
+# on the warm machine. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth
+# dynamics in ~10 s.
 set -u
 out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
 device=${2:-cuda:0}
@@ -25,5 +27,5 @@ step cuda_tests 90 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim
 step metrics 60 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
     --json "$out/bench_metrics.json"
 step scene 120 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
-step datagen 150 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
+step datagen 330 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
     --motions 32 --json "$out/bench_datagen.json"
