@@ -139,14 +139,19 @@ def test_comb_sweep_moves_the_upper_hair():
 
 @pytest.mark.cuda
 @pytest.mark.parametrize("lanes", [None, 96])
-def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes):
+@pytest.mark.parametrize("gravity", ["always", "scheduled"])
+def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, gravity):
     # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
+    # Scheduled gravity: the strands the comb misses sleep (whole blocks return early on CUDA).
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    cfg = config() if gravity == "always" else SimConfig.preset("cpu-small")
     finals = []
     for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):
-        solver = HairSolver(hair, config(), device=device, lanes_per_strand=lanes_per_strand)
+        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand)
         comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
+        if gravity == "scheduled":
+            assert 0 < solver.get_state().resting.sum() < 60, device
     # Contacts amplify CUDA's different rounding (FMA contraction), so compare the bulk, and check physics on
     # the CUDA result itself: a missing barrier shows as torn strands and scattered vertices, not as rounding.
     gap = np.linalg.norm(finals[1] - finals[0], axis=-1)
@@ -335,9 +340,8 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     assert not (skip & hits).any()
 
 
-def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
-    """CUDA runs the inter-strand contacts as one thread per (particle, neighbour cell), the CPU as one thread
-    per particle with a single query: both must find the same pairs and corrections (run both here)."""
+def inter_strand_corrections(device: str, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """One pass of the inter-strand contacts over dense random particles: (summed corrections, counts)."""
     import warp as wp
 
     from hairbot.sim import kernels
@@ -348,21 +352,38 @@ def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
     x_start = rng.uniform(-0.03, 0.03, (n, 3)).astype(np.float32)  # dense: ~30 particles within 2 r
     x = x_start + rng.normal(0.0, 0.002, (n, 3)).astype(np.float32)
     x[::7] = x_start[::7]  # some particles rest: they get the scattered share
-    inv_mass = np.ones(n, np.float32)
-    arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device="cpu")  # noqa: E731
-    grid = wp.HashGrid(16, 16, 16, device="cpu")
-    grid.build(arr(x), 2.0 * radius, groups=wp.zeros(n, dtype=int, device="cpu"))
-    results = []
-    for threads in (1, kernels.NEIGHBOUR_CELLS):
-        delta, count = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.zeros(n, dtype=float, device="cpu")
-        wp.launch(kernels.inter_strand_contacts, (n, threads), device="cpu",
-                  inputs=[grid.id, 2.0 * radius, arr(x), arr(x_start), arr(inv_mass, float), delta, count, radius,
-                          0.1, vertices, strands, threads])
-        results.append((delta.numpy(), count.numpy()))
-    (d1, c1), (d27, c27) = results
-    assert c1.sum() > 10 * n  # dense: most particles have partners in several cells
+    arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
+    grid = wp.HashGrid(16, 16, 16, device=device)
+    grid.build(arr(x), 2.0 * radius, groups=wp.zeros(n, dtype=int, device=device))
+    delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
+    wp.launch(kernels.inter_strand_contacts, (n, threads), device=device,
+              inputs=[grid.id, 2.0 * radius, arr(x), arr(x_start), arr(np.ones(n, np.float32), float), delta, count,
+                      radius, 0.1, vertices, strands, threads])
+    return delta.numpy(), count.numpy()
+
+
+def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
+    """CUDA runs the inter-strand contacts as one thread per (particle, neighbour cell), the CPU as one thread
+    per particle with a single query: both must find the same pairs and corrections (run both here)."""
+    from hairbot.sim import kernels
+
+    d1, c1 = inter_strand_corrections("cpu", 1)
+    d27, c27 = inter_strand_corrections("cpu", kernels.NEIGHBOUR_CELLS)
+    assert c1.sum() > 10 * len(c1)  # dense: most particles have partners in several cells
     np.testing.assert_array_equal(c27, c1)  # the same pairs
     np.testing.assert_allclose(d27, d1, atol=1e-7)  # the same corrections, summed in another order
+
+
+@pytest.mark.cuda
+def test_cuda_contacts_find_the_pairs_and_corrections_of_the_cpu():
+    from hairbot.sim import kernels
+
+    d_cpu, c_cpu = inter_strand_corrections("cpu", 1)
+    d_gpu, c_gpu = inter_strand_corrections("cuda:0", kernels.NEIGHBOUR_CELLS)
+    # CUDA contracts multiply-adds (FMA): a pair at exactly its contact distance may fall either way.
+    same = c_gpu == c_cpu
+    assert same.mean() > 0.999, (~same).sum()
+    np.testing.assert_allclose(d_gpu[same], d_cpu[same], atol=1e-6)  # atomics sum in another order
 
 
 def test_contact_grid_has_about_four_slots_per_particle_up_to_128_cubed():
