@@ -958,7 +958,6 @@ def inter_strand_contacts(
     g = p // num_vertices
     w = g // strands_per_world
     reach = 2.0 * radius
-    own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))  # its cell
     queries = NEIGHBOUR_CELLS
     query_radius = 0.25 * cell_width  # within the cell around a cell's centre: the query visits that cell alone
     if threads_per_particle == 1:
@@ -969,6 +968,7 @@ def inter_strand_contacts(
     for c in range(t, queries, threads_per_particle):
         centre = xp
         if threads_per_particle > 1:
+            own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))
             offset = wp.vec3(float(c % 3 - 1), float((c // 3) % 3 - 1), float(c // 9 - 1))
             centre = (own + offset + wp.vec3(0.5, 0.5, 0.5)) * cell_width
             # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
