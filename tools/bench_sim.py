@@ -23,9 +23,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
 from hairbot.sim import HairSolver, SimConfig
-from hairbot.sim.demo import PRESET_SIZES, demo_stroke
+from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
 BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
@@ -37,8 +36,7 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
-    strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
-    hair = make_hairstyle(args.style, num_strands=strands, num_vertices=vertices, seed=0)
+    hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
                       lanes_per_strand=lanes)
@@ -111,11 +109,7 @@ def cpu_kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument("--preset", default="cpu-small", choices=sorted(PRESET_SIZES))
-    parser.add_argument("--style", default=TRAIN_STYLES[0])
-    parser.add_argument("--strands", type=int, default=None)
-    parser.add_argument("--vertices", type=int, default=None)
+    add_demo_hair_arguments(parser)
     parser.add_argument("--worlds", type=int, nargs="+", default=[1])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--lanes", type=int, nargs="+", default=[None],

@@ -19,9 +19,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
 from hairbot.sim import HairSolver, SimConfig, kernels
-from hairbot.sim.demo import PRESET_SIZES, demo_stroke
+from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
 
@@ -81,16 +80,12 @@ def workload(solver: HairSolver) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument("--preset", default="cpu-small", choices=sorted(PRESET_SIZES))
-    parser.add_argument("--style", default=TRAIN_STYLES[0])
-    parser.add_argument("--strands", type=int, default=None)
-    parser.add_argument("--vertices", type=int, default=None)
+    add_demo_hair_arguments(parser)
     parser.add_argument("--at", type=int, nargs="+", default=[40, 60], help="steps of the stroke to count at")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    strands, vertices = args.strands or PRESET_SIZES[args.preset][0], args.vertices or PRESET_SIZES[args.preset][1]
-    hair = make_hairstyle(args.style, num_strands=strands, num_vertices=vertices, seed=0)
+    hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
+    strands, vertices = hair.positions.shape[:2]
     solver = HairSolver(hair.positions, SimConfig.preset(args.preset), twist_gap=hair.twist_gap, device=args.device)
     stroke = demo_stroke(solver.head)
     tip, axis, _ = tool_pose_at(stroke, 0.0)

@@ -3,6 +3,7 @@ scalp, renders before and after, and the physical checks in `summary.json`."""
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,18 +48,36 @@ def demo_stroke(head) -> Stroke:
     return scalp_stroke(head, *DEMO_STROKE_DIRECTIONS)
 
 
+def demo_hair(preset: str, style: str | None = None, strands: int | None = None, vertices: int | None = None,
+              seed: int = 0):
+    """The demo's procedural hairstyle (`Strands`) at a simulator preset's size; `strands` / `vertices`
+    override it, style None takes the first training style."""
+    from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
+
+    preset_strands, preset_vertices = PRESET_SIZES.get(preset, PRESET_SIZES["cpu-small"])
+    return make_hairstyle(style or TRAIN_STYLES[0], num_strands=strands or preset_strands,
+                          num_vertices=vertices or preset_vertices, seed=seed)
+
+
+def add_demo_hair_arguments(parser: argparse.ArgumentParser) -> None:
+    """--device, --preset, --style, --strands, --vertices: the options of the tools that run the demo stroke."""
+    from hairbot.hair.styles import TRAIN_STYLES
+
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--preset", default="cpu-small", choices=sorted(PRESET_SIZES))
+    parser.add_argument("--style", default=TRAIN_STYLES[0])
+    parser.add_argument("--strands", type=int, default=None)
+    parser.add_argument("--vertices", type=int, default=None)
+
+
 def run_demo(cfg: DemoConfig, out: Path) -> dict:
     from hairbot.hair.io import save_hair
     from hairbot.hair.strands import Strands
     from hairbot.hair.render import render_views, save_png
-    from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
-
     cfg.validate()
     sim_cfg = SimConfig.preset(cfg.preset)
-    strands_n, vertices_n = PRESET_SIZES.get(cfg.preset, PRESET_SIZES["cpu-small"])
-    style = cfg.style or TRAIN_STYLES[0]
-    hair = make_hairstyle(style, num_strands=cfg.strands or strands_n, num_vertices=cfg.vertices or vertices_n,
-                          seed=cfg.seed)
+    hair = demo_hair(cfg.preset, cfg.style, cfg.strands, cfg.vertices, cfg.seed)
+    style = hair.style
     solver = HairSolver(hair.positions, sim_cfg, twist_gap=hair.twist_gap, device=cfg.device)
     stroke = demo_stroke(solver.head) if cfg.stroke else None
     report = run_stroke(solver, stroke, cfg.steps, check_every=5)
