@@ -9,7 +9,7 @@ import pytest
 
 from hairbot.errors import SimulationDiverged
 from hairbot.head import default_head
-from hairbot.sim import HairInputError, HairSolver, SimConfig
+from hairbot.sim import HairInputError, HairSolver, SimConfig, checks
 
 
 def spiky_hair(strands: int = 40, vertices: int = 12, length: float = 0.06, seed: int = 0) -> np.ndarray:
@@ -144,7 +144,7 @@ def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, gravity):
     # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
     # Scheduled gravity: the strands the comb misses sleep (whole blocks return early on CUDA).
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
-    cfg = config() if gravity == "always" else SimConfig.preset("cpu-small")
+    cfg = config() if gravity == "always" else scheduled()
     finals = []
     for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):
         solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand)
@@ -156,9 +156,7 @@ def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, gravity):
     # the CUDA result itself: a missing barrier shows as torn strands and scattered vertices, not as rounding.
     gap = np.linalg.norm(finals[1] - finals[0], axis=-1)
     assert np.quantile(gap, 0.95) < 1e-3, (np.quantile(gap, 0.95), gap.max())
-    rest = np.linalg.norm(np.diff(hair, axis=1), axis=-1)
-    stretch = np.abs(np.linalg.norm(np.diff(finals[1][0], axis=1), axis=-1) / rest - 1.0).max()
-    assert stretch < 0.01
+    assert checks.max_stretch(finals[1][0], hair) < 0.01
 
 
 def test_pose_conversion_round_trips_including_half_turns():
@@ -216,12 +214,6 @@ def scheduled(**changes) -> SimConfig:
     return SimConfig.preset("cpu-small").replace(**changes)
 
 
-def stretch_of(positions: np.ndarray, rest: np.ndarray) -> float:
-    """Largest relative segment length error of [..., N, 3] strands against their rest shape."""
-    length = lambda a: np.linalg.norm(np.diff(a, axis=-2), axis=-1)  # noqa: E731
-    return float(np.abs(length(positions) / length(rest) - 1.0).max())
-
-
 def test_resting_hair_sleeps_and_stays_exactly_put():
     hair = spiky_hair()
     solver = HairSolver(hair, scheduled(), device="cpu")
@@ -263,7 +255,7 @@ def test_a_moving_strand_wakes_the_sleeping_strand_it_pushes():
     solver.set_state(dataclasses.replace(state, velocities=push))
     after = run(solver, 6)[0]
     assert np.abs(after[b] - hair[b]).max() > 1e-4  # b was pushed ...
-    assert stretch_of(after[b], hair[b]) < 1e-4  # ... and solved (moved without its solve it would stretch)
+    assert checks.max_stretch(after[b], hair[b]) < 1e-4  # ... and solved (moved without its solve it would stretch)
     assert np.abs(np.delete(after, [a, b], axis=0) - np.delete(hair, [a, b], axis=0)).max() < 1e-3
 
 
@@ -277,7 +269,7 @@ def test_sleeping_hair_follows_a_moving_head():
         solver.set_head_pose(T)
         solver.step()
         world = solver.positions("world")[0]
-        assert stretch_of(world, hair) < 1e-4, step  # the whole strand moves with its root, at every step
+        assert checks.max_stretch(world, hair) < 1e-4, step  # the whole strand moves with its root, at every step
     assert np.abs(world[:, -1, 0] - hair[:, -1, 0]).mean() > 5e-3  # the tips came along, not just the roots
 
 
