@@ -275,3 +275,22 @@ def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling
     moved, far = _moved_strands(config, rest, sim, [0], [1], [tips], [axes], np.array([0.5]))
     assert moved.tolist() == [3]  # strands 0, 1, 2
     assert far.tolist() == [1]  # only strand 2: 20 cm from the comb and at rest before
+
+
+def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_path):
+    from hairbot.robot.model import REPO_ROOT
+
+    out, figures = tmp_path / "data", tmp_path / "bench.json"
+    command = [sys.executable, str(REPO_ROOT / "tools" / "bench_datagen.py"), "--strands", "60", "--vertices", "16",
+               "--worlds", "2", "--motions", "2", "--kinematic-only", "--styles", "long_straight_middle,pixie",
+               "--out", str(out), "--json", str(figures)]
+    run = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    bench = json.loads(figures.read_text())
+    assert bench["styles"] == ["long_straight_middle", "pixie"]
+    assert bench["candidates"] == bench["transitions"] + sum(bench["filtered"].values()) == 40
+    assert bench["world_steps"] > 0 and bench["world_steps_per_s"] > 0
+    assert len(complete_shards(out)) == 2  # one unit per style, kept
+    assert json.loads((out / REPORT).read_text())["totals"]["transitions"] == bench["transitions"]
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "exists" in again.stderr  # a resumed dataset would time nothing

@@ -5,8 +5,8 @@
     python tools/bench_datagen.py --device cpu --preset cpu-small --strands 60 --vertices 16 --worlds 2 \
         --motions 2 --kinematic-only            # tiny smoke run
 
-Runs `hairbot.data.generate_dataset` on one style into a temporary folder (after a one-stroke warm-up run that
-loads the kernels), then reads the shards back for the simulated world-steps. Reports candidate and kept
+Runs `hairbot.data.generate_dataset` on the given styles (default: one) into a temporary folder, or into
+`--out DIR` to keep the dataset (after a one-stroke warm-up run that loads the kernels), then reads the shards back for the simulated world-steps. Reports candidate and kept
 transitions per hour, world-steps per second of the batched solver, seconds per stage (stroke sampling with
 the robot checks, simulation, voxelization, writing), and the hours the paper's 10K kept training transitions
 would take at that rate. "kept" depends on the filters and, at small strand counts, mostly on how often a
@@ -25,6 +25,7 @@ from pathlib import Path
 import warp as wp
 
 from hairbot.data import Shard, generate_dataset, preset_config
+from hairbot.data.generate import parse_styles
 from hairbot.data.store import complete_shards
 from hairbot.hair.styles import TRAIN_STYLES
 
@@ -36,35 +37,40 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu", help="cpu | cuda:0")
     parser.add_argument("--preset", default="cpu-small", help="cpu-small | paper")
-    parser.add_argument("--style", default=TRAIN_STYLES[0])
+    parser.add_argument("--styles", default=TRAIN_STYLES[0], help="comma-separated styles or a split name")
     parser.add_argument("--worlds", type=int, default=None, help="worlds per unit (default: the preset's)")
     parser.add_argument("--strokes-per-world", type=int, default=None)
-    parser.add_argument("--motions", type=int, default=None, help="strokes in total (default: one full unit)")
+    parser.add_argument("--motions", type=int, default=None, help="strokes per style (default: one full unit)")
     parser.add_argument("--strands", type=int, default=None)
     parser.add_argument("--vertices", type=int, default=None)
     parser.add_argument("--kinematic-only", action="store_true", help="drive the hair with the sampled strokes")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
+    parser.add_argument("--out", type=Path, default=None, help="keep the dataset in this new folder")
     args = parser.parse_args()
+    if args.out is not None and args.out.exists():
+        parser.error(f"--out {args.out} exists: a resumed dataset would time only its missing shards")
+    styles = parse_styles(args.styles)
     wp.config.quiet = True
 
     overrides = {k: v for k, v in (("worlds", args.worlds), ("strokes_per_world", args.strokes_per_world),
                                    ("strands", args.strands), ("vertices", args.vertices)) if v is not None}
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
-    probe = preset_config(args.preset, styles=(args.style,), motions=1, seed=args.seed, **overrides)
+    probe = preset_config(args.preset, styles=styles, motions=1, seed=args.seed, **overrides)
     motions = args.motions or probe.motions_per_unit
-    config = preset_config(args.preset, styles=(args.style,), motions=motions, seed=args.seed, **overrides)
+    config = preset_config(args.preset, styles=styles, motions=motions, seed=args.seed, **overrides)
 
     with tempfile.TemporaryDirectory() as tmp:
-        warm = preset_config(args.preset, styles=(args.style,), motions=1, seed=args.seed + 1,
+        warm = preset_config(args.preset, styles=styles[:1], motions=1, seed=args.seed + 1,
                              **{**overrides, "worlds": 1, "strokes_per_world": 1})
         generate_dataset(warm, Path(tmp) / "warmup", device=args.device, progress=False)
         start = time.perf_counter()
-        summary = generate_dataset(config, Path(tmp) / "bench", device=args.device, progress=False)
+        root = args.out or Path(tmp) / "bench"
+        summary = generate_dataset(config, root, device=args.device, progress=False)
         wall = time.perf_counter() - start
         world_steps = 0
-        for path in complete_shards(Path(tmp) / "bench").values():
+        for path in complete_shards(root).values():
             active = Shard(path).read("tool/active")
             world_steps += active.shape[0] * (active.shape[1] - 1)
 
@@ -74,7 +80,7 @@ def main() -> None:
         "machine": platform.processor() or platform.machine(),
         "device": args.device,
         "preset": args.preset,
-        "style": args.style,
+        "styles": list(styles),
         "strands": config.strands,
         "vertices": config.vertices,
         "worlds": config.worlds,
@@ -91,13 +97,13 @@ def main() -> None:
         "filtered": summary["dataset"]["totals"]["filtered"],
         "rejected_strokes": summary["dataset"]["totals"]["rejected_strokes"],
         "paper_10k_hours": PAPER_TRANSITIONS / (3600.0 * kept / wall) if kept else float("inf"),
-        "command": f"python tools/bench_datagen.py --device {args.device} --preset {args.preset}"
+        "command": f"python tools/bench_datagen.py --device {args.device} --preset {args.preset} --styles {args.styles}"
                    + "".join(f" --{k.replace('_', '-')} {v}" for k, v in overrides.items() if k != "tool_path")
                    + (f" --motions {args.motions}" if args.motions else "")
                    + (" --kinematic-only" if args.kinematic_only else ""),
     }
     print(f"{args.preset} on {args.device}: {config.strands} strands x {config.vertices} vertices, "
-          f"{config.worlds} worlds, {motions} strokes ({config.tool_path} tool path)")
+          f"{config.worlds} worlds, {motions} strokes of each of {', '.join(styles)} ({config.tool_path} tool path)")
     print(f"  {candidates} candidates, {kept} kept in {wall:.1f} s: {result['candidates_per_hour']:.0f} candidates/h, "
           f"{result['transitions_per_hour']:.0f} kept transitions/h")
     print(f"  solver: {world_steps} world-steps, {result['world_steps_per_s']:.1f} world-steps/s")
