@@ -332,59 +332,122 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     assert not (skip & hits).any()
 
 
-def inter_strand_corrections(device: str, threads: int) -> tuple[np.ndarray, np.ndarray]:
-    """One pass of the inter-strand contacts over dense random particles: (summed corrections, counts)."""
-    import warp as wp
-
-    from hairbot.sim import kernels
-
+def dense_contact_scene(worlds: int = 1) -> dict:
+    """Dense random particles of 300 strands x 10 vertices per world, 30 within 2 r of each; most moved
+    since the substep started, some at rest (they get the scattered share), a few pinned; world w is world 0
+    moved along x by w cm, so the worlds overlap in space (only the world filter keeps them apart)."""
     rng = np.random.default_rng(0)
     strands, vertices, radius = 300, 10, 0.004
     n = strands * vertices
-    x_start = rng.uniform(-0.03, 0.03, (n, 3)).astype(np.float32)  # dense: ~30 particles within 2 r
+    x_start = rng.uniform(-0.03, 0.03, (n, 3)).astype(np.float32)
     x = x_start + rng.normal(0.0, 0.002, (n, 3)).astype(np.float32)
-    x[::7] = x_start[::7]  # some particles rest: they get the scattered share
+    x[::7] = x_start[::7]
+    inv_mass = np.ones(n, np.float32)
+    inv_mass[::50] = 0.0
+    shift = np.repeat(np.arange(worlds, dtype=np.float32), n)[:, None] * np.array([0.01, 0.0, 0.0], np.float32)
+    return {"x": np.tile(x, (worlds, 1)) + shift, "x_start": np.tile(x_start, (worlds, 1)) + shift,
+            "inv_mass": np.tile(inv_mass, worlds), "radius": radius, "friction": 0.1, "vertices": vertices,
+            "per_world": n, "worlds": worlds}
+
+
+def inter_strand_corrections(scene: dict, device: str, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
+    import warp as wp
+
+    from hairbot.sim import contacts
+
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
-    grid = wp.HashGrid(16, 16, 16, device=device)
-    grid.build(arr(x), 2.0 * radius, groups=wp.zeros(n, dtype=int, device=device))
+    x, inv_mass = arr(scene["x"]), arr(scene["inv_mass"], float)
+    grid = contacts.ContactGrid(scene["worlds"], scene["per_world"], 2.0 * scene["radius"], wp.get_device(device))
+    grid.build(x, arr(scene["x_start"]), inv_mass)
+    n = len(scene["x"])
     delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
-    wp.launch(kernels.inter_strand_contacts, (n, threads), device=device,
-              inputs=[grid.id, 2.0 * radius, arr(x), arr(x_start), arr(np.ones(n, np.float32), float), delta, count,
-                      radius, 0.1, vertices, strands, threads])
+    wp.launch(contacts.inter_strand_contacts, (n, threads), device=device,
+              inputs=[grid.sorted, delta, count, scene["radius"], scene["friction"], scene["vertices"], threads])
     return delta.numpy(), count.numpy()
 
 
-def test_contacts_split_over_neighbour_cells_find_what_one_query_finds():
-    """CUDA runs the inter-strand contacts as one thread per (particle, neighbour cell), the CPU as one thread
-    per particle with a single query: both must find the same pairs and corrections (run both here)."""
-    from hairbot.sim import kernels
+def brute_force_corrections(scene: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The contact pass's rule over all pairs, in float64 (see `inter_strand_contacts`)."""
+    x, xs, w = (scene[k].astype(np.float64) for k in ("x", "x_start", "inv_mass"))
+    n, reach, mu = len(x), 2.0 * scene["radius"], scene["friction"]
+    strand, world = np.arange(n) // scene["vertices"], np.arange(n) // scene["per_world"]
+    moving = np.linalg.norm(scene["x"] - scene["x_start"], axis=1) > 1e-6  # kernels.MOVING_M
+    delta, count = np.zeros((n, 3)), np.zeros(n)
+    for p in np.flatnonzero(moving & (w > 0)):
+        d = x[p] - x
+        dist = np.linalg.norm(d, axis=1)
+        target = np.minimum(reach, np.linalg.norm(xs[p] - xs, axis=1))
+        js = np.flatnonzero((strand != strand[p]) & (world == world[p]) & (dist >= 1e-9) & (dist < target))
+        nrm = d[js] / dist[js, None]
+        pen = target[js] - dist[js]
+        rel = (x[p] - xs[p]) - (x[js] - xs[js])
+        rel_t = rel - nrm * np.sum(rel * nrm, axis=1, keepdims=True)
+        lt = np.linalg.norm(rel_t, axis=1)
+        scale = np.where(lt > 1e-9, np.minimum(mu * pen / np.maximum(lt, 1e-30), 1.0), 0.0)
+        corr = nrm * pen[:, None] - rel_t * scale[:, None]
+        share = w[js] / (w[p] + w[js])
+        delta[p] += (corr * (1.0 - share)[:, None]).sum(axis=0)
+        count[p] += len(js)
+        resting = js[(w[js] > 0) & ~moving[js]]
+        np.add.at(delta, resting, -corr[(w[js] > 0) & ~moving[js]] * share[(w[js] > 0) & ~moving[js], None])
+        np.add.at(count, resting, 1.0)
+    return delta, count
 
-    d1, c1 = inter_strand_corrections("cpu", 1)
-    d27, c27 = inter_strand_corrections("cpu", kernels.NEIGHBOUR_CELLS)
-    assert c1.sum() > 10 * len(c1)  # dense: most particles have partners in several cells
-    np.testing.assert_array_equal(c27, c1)  # the same pairs
-    np.testing.assert_allclose(d27, d1, atol=1e-7)  # the same corrections, summed in another order
+
+def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
+    """The sorted-grid contact pass against all pairs, with two overlapping worlds: the same pairs (counts)
+    and the same summed corrections, for one thread per particle (CPU) and per neighbour cell (CUDA's form)."""
+    from hairbot.sim import contacts
+
+    scene = dense_contact_scene(worlds=2)
+    d_ref, c_ref = brute_force_corrections(scene)
+    assert c_ref.sum() > 10 * len(c_ref)  # dense: most particles have many partners
+    for threads in (1, contacts.NEIGHBOUR_CELLS):
+        d, c = inter_strand_corrections(scene, "cpu", threads)
+        same = c == c_ref
+        assert same.mean() > 0.999, (~same).sum()  # float32 against float64 right at a contact distance
+        np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
 @pytest.mark.cuda
-def test_cuda_contacts_find_the_pairs_and_corrections_of_the_cpu():
-    from hairbot.sim import kernels
+def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
+    from hairbot.sim import contacts
 
-    d_cpu, c_cpu = inter_strand_corrections("cpu", 1)
-    d_gpu, c_gpu = inter_strand_corrections("cuda:0", kernels.NEIGHBOUR_CELLS)
-    # CUDA contracts multiply-adds (FMA): a pair at exactly its contact distance may fall either way.
-    same = c_gpu == c_cpu
+    scene = dense_contact_scene(worlds=2)
+    d_ref, c_ref = brute_force_corrections(scene)
+    d, c = inter_strand_corrections(scene, "cuda:0", contacts.NEIGHBOUR_CELLS)
+    same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
     assert same.mean() > 0.999, (~same).sum()
-    np.testing.assert_allclose(d_gpu[same], d_cpu[same], atol=1e-6)  # atomics sum in another order
+    np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
-def test_contact_grid_has_about_four_slots_per_particle_up_to_128_cubed():
-    from hairbot.sim.solver import _hash_grid_dim
+def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
+    import warp as wp
 
-    for particles in (1, 100, 6400, 12800, 200_000, 6_400_000):
-        dim = _hash_grid_dim(particles)
-        assert dim & (dim - 1) == 0 and 16 <= dim <= 128
-        assert dim**3 >= min(4 * particles, 128**3) and (dim == 16 or (dim // 2) ** 3 < 4 * particles)
+    from hairbot.sim import contacts
+
+    for particles in (1, 100, 6400, 200_000):
+        dim = contacts.slots_per_axis(particles)
+        assert dim & (dim - 1) == 0 and 16 <= dim <= 64 and (dim == 64 or dim**3 >= 4 * particles)
+    scene = dense_contact_scene(worlds=2)
+    x = scene["x"].copy()
+    x[5] = np.nan  # a diverged particle must not index a cell
+    grid = contacts.ContactGrid(2, scene["per_world"], 0.008, wp.get_device("cpu"))
+    grid.build(*(wp.array(a, dtype=dt, device="cpu") for a, dt in
+                 ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))))
+    s = grid.sorted
+    order, xs = s.order.numpy()[: len(x)], s.x.numpy()
+    assert sorted(order) == list(range(len(x)))  # a permutation
+    np.testing.assert_array_equal(xs[order != 5], x[order[order != 5]])
+    assert np.all(xs[order == 5] == 1.0e5)
+    start, end = s.start.numpy(), s.end.numpy()
+    assert (end - start).sum() == len(x)
+    cells = np.floor(xs / 0.008).astype(int) & (s.dim - 1)
+    world = order // scene["per_world"]
+    slot = ((world * s.dim + cells[:, 2]) * s.dim + cells[:, 1]) * s.dim + cells[:, 0]
+    for k in np.flatnonzero(end > start)[:200]:
+        assert np.all(slot[start[k]:end[k]] == k)
 
 
 def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):

@@ -6,7 +6,8 @@
         --motions 2 --kinematic-only            # tiny smoke run
 
 Runs `hairbot.data.generate_dataset` on the given styles (default: one) into a temporary folder, or into
-`--out DIR` to keep the dataset (after a one-stroke warm-up run that loads the kernels), then reads the shards back for the simulated world-steps. Reports candidate and kept
+`--out DIR` to keep the dataset (after a one-stroke warm-up run that loads the kernels), then reads the
+shards back for the simulated world-steps. Reports candidate and kept
 transitions per hour, world-steps per second of the batched solver, seconds per stage (stroke sampling with
 the robot checks, simulation, voxelization, writing), and the hours the paper's 10K kept training transitions
 would take at that rate. "kept" depends on the filters and, at small strand counts, mostly on how often a

@@ -29,7 +29,7 @@ from hairbot.sim.rollout import tool_pose_at
 
 BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 """Least traffic per particle and substep: x, v, x_start read+written; inv mass and three rest values read;
-three multipliers written+read; contact record written+read. (The hash grid's sort comes on top.)"""
+three multipliers written+read; contact record written+read. (The contact grid's sort comes on top.)"""
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool) -> HairSolver:
@@ -84,26 +84,26 @@ def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
 
 def cpu_kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
     """ms per step spent in each kernel on the CPU, where launches are synchronous: wall time around every
-    `wp.launch` and the contact grid's build, for the duration of the measurement only."""
+    `wp.launch` and the contact grid's sort, for the duration of the measurement only."""
     totals: dict[str, float] = defaultdict(float)
-    launch, build = wp.launch, wp.HashGrid.build
+    launch, sort = wp.launch, wp.utils.radix_sort_pairs
 
     def timed_launch(kernel, *args, **kwargs):
         start = time.perf_counter()
         launch(kernel, *args, **kwargs)
         totals[kernel.key.split("__locals__")[-1]] += (time.perf_counter() - start) * 1e3 / steps
 
-    def timed_build(grid, *args, **kwargs):
+    def timed_sort(*args, **kwargs):
         start = time.perf_counter()
-        build(grid, *args, **kwargs)
-        totals["HashGrid.build"] += (time.perf_counter() - start) * 1e3 / steps
+        sort(*args, **kwargs)
+        totals["radix_sort_pairs"] += (time.perf_counter() - start) * 1e3 / steps
 
-    wp.launch, wp.HashGrid.build = timed_launch, timed_build
+    wp.launch, wp.utils.radix_sort_pairs = timed_launch, timed_sort
     try:
         for _ in range(steps):
             solver._simulate_step()
     finally:
-        wp.launch, wp.HashGrid.build = launch, build
+        wp.launch, wp.utils.radix_sort_pairs = launch, sort
     return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
 

@@ -5,9 +5,9 @@ how many candidates, partners within 2 r and contacts each finds.
     python tools/contact_workload.py --preset paper --at 38 45 60 --json out/contact_workload.json
 
 At each step in `--at` it replays the next substep's prediction (x_start = x, x += v h, as `integrate` does)
-and walks the same grid query as `hairbot.sim.kernels.inter_strand_contacts`, counting instead of
-correcting. The counts say what the kernel's time is made of: a thread's serial work is its candidates; the
-total is moving particles x candidates.
+and walks the same 27 cells of the same grid as `hairbot.sim.contacts.inter_strand_contacts`, counting
+instead of correcting (it leaves out the pass's pruning of cells beyond 2 r). The counts say what the pass's
+time is made of: moving particles x candidates.
 """
 
 from __future__ import annotations
@@ -19,32 +19,34 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig, kernels
+from hairbot.sim import HairSolver, SimConfig, contacts, kernels
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
 
 @wp.kernel
-def count_contacts(grid: wp.uint64, x: wp.array(dtype=wp.vec3), x_start: wp.array(dtype=wp.vec3), radius: float,
-                   num_vertices: int, strands_per_world: int, out: wp.array(dtype=wp.vec3)):
-    """Per moving particle: (candidates the query returns, other-strand partners within 2 r, contacts)."""
-    p = wp.tid()
-    if not kernels.particle_moving(x, x_start, p):
+def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int, out: wp.array(dtype=wp.vec3)):
+    """Per moving particle: (candidates its cells hold, other-strand partners within 2 r, contacts)."""
+    i = wp.tid()
+    if not kernels.particle_moving(s.x, s.x_start, i):
         return
+    p = s.order[i]
     g = p // num_vertices
     reach = 2.0 * radius
+    own = contacts.cell_of(s.x[i], s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
-    query = wp.hash_grid_query(grid, x[p], reach, g // strands_per_world)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        found[0] += 1.0
-        if j // num_vertices == g:
-            continue
-        dist = wp.length(x[p] - x[j])
-        if dist < reach:
-            found[1] += 1.0
-            if dist < wp.min(reach, wp.length(x_start[p] - x_start[j])):
-                found[2] += 1.0
+    for c in range(contacts.NEIGHBOUR_CELLS):
+        cell = own + wp.vec3i(c % 3 - 1, (c // 3) % 3 - 1, c // 9 - 1)
+        slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
+        for k in range(s.start[slot], s.end[slot]):
+            found[0] += 1.0
+            if s.order[k] // num_vertices == g:
+                continue
+            dist = wp.length(s.x[i] - s.x[k])
+            if dist < reach:
+                found[1] += 1.0
+                if dist < wp.min(reach, wp.length(s.x_start[i] - s.x_start[k])):
+                    found[2] += 1.0
     out[p] = found
 
 
@@ -61,11 +63,11 @@ def workload(solver: HairSolver) -> dict:
     predicted = x + free * (solver.v.numpy() * cfg.damping + gravity * (h * gravity_on)) * h  # as integrate()
     xs = wp.array(x, dtype=wp.vec3, device=dev)
     xp = wp.array(predicted, dtype=wp.vec3, device=dev)
-    grid = wp.HashGrid(128, 128, 128, device=dev)
-    grid.build(xp, 2.0 * cfg.particle_radius, groups=solver.world_of_particle)
+    grid = contacts.ContactGrid(solver.num_worlds, per_particle, 2.0 * cfg.particle_radius, dev)
+    grid.build(xp, xs, solver.inv_mass)
     out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
-    wp.launch(count_contacts, len(x), inputs=[grid.id, xp, xs, cfg.particle_radius, solver.num_vertices,
-                                              solver.num_strands, out], device=dev)
+    wp.launch(count_contacts, len(x), inputs=[grid.sorted, cfg.particle_radius, solver.num_vertices, out],
+              device=dev)
     counts = out.numpy()
     moving = counts[:, 0] > 0
     stats = {"particles": len(x), "moving": int(moving.sum()),

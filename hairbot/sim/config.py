@@ -64,7 +64,7 @@ class SimConfig:
     """Relative segment length error at which a strand the comb holds against its root (or pinches against
     the scalp) slips past the comb instead of stretching (ours: the real comb has a compliant tip; hair is not torn by it)."""
     inter_strand_contacts: bool = True
-    """Particle-particle contacts between strands through a hash grid."""
+    """Particle-particle contacts between strands through a grid of particles sorted by cell (sim/contacts.py)."""
     tool_radius: float = TOOL_RADIUS_M
     tool_length: float = TOOL_LENGTH_M
     gravity_mode: GravityMode = "scheduled"

@@ -11,9 +11,9 @@ version swept each strand in one thread and was latency-bound on an H100 at 2K t
 scale); a second launched one kernel per phase, ~1,100 launches a step at the paper's iteration counts; a
 third ran the block's phases on global memory (130 steps/s, BENCHMARKS.md) and waited on its round trips
 between phases. After the iterations a per-strand follow-the-leader sweep makes strands exactly inextensible
-and settles contact priorities. Inter-strand contacts run once per substep, Jacobi-style, through a hash grid
-grouped by world. Strands that came to rest sleep (skip the solve) until something can touch them
-(`prepare_solve`): while the comb works one region, most of the hair rests.
+and settles contact priorities. Inter-strand contacts (`hairbot.sim.contacts`) run once per substep,
+Jacobi-style, on particles sorted by cell. Strands that came to rest sleep (skip the solve) until something
+can touch them (`prepare_solve`): while the comb works one region, most of the hair rests.
 """
 
 # No `from __future__ import annotations`: the tile annotations of `solve_strands` name its closure's
@@ -905,124 +905,6 @@ def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
         wp.tile_store(x, x_tile, offset=(base,))
 
     return solve_strands
-
-
-@wp.kernel
-def finite_grid_points(x: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
-    """Copy positions for the hash grid, moving non-finite ones far away: a NaN must never index a cell
-    (the divergence check reports it at its next cadence)."""
-    p = wp.tid()
-    if is_finite3(x[p]):
-        out[p] = x[p]
-    else:
-        out[p] = wp.vec3(1.0e5, 1.0e5, 1.0e5)
-
-
-NEIGHBOUR_CELLS = wp.constant(27)
-"""Cells of the contact grid around a particle's own (3 x 3 x 3; a cell is one contact distance wide)."""
-
-
-@wp.kernel
-def inter_strand_contacts(
-    grid: wp.uint64,
-    cell_width: float,
-    x: wp.array(dtype=wp.vec3),
-    x_start: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    delta: wp.array(dtype=wp.vec3),
-    count: wp.array(dtype=float),
-    radius: float,
-    friction: float,
-    num_vertices: int,
-    strands_per_world: int,
-    threads_per_particle: int,
-):
-    """Particle-particle contacts between different strands, launched over (particle, thread): thread t of a
-    particle takes cells t, t + threads_per_particle, ... of the 27 around it (one thread: all, one query).
-
-    A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
-    start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
-    Only pairs with a moving particle can newly approach, so only moving particles query the grid (most of
-    the hair rests during a stroke); a moving particle writes its own share and scatters the other share to
-    a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
-
-    On CUDA each cell is its own thread: at the paper's density a 2 r ball holds ~100 particles and the 27
-    cells several hundred, and one thread walking them all waited on each load in turn (on an H100 this
-    kernel was 77 % of a paper-scale step while combing). On the CPU one thread takes all 27.
-    """
-    p, t = wp.tid()
-    wp_ = inv_mass[p]
-    xp = x[p]
-    if wp_ == 0.0 or not is_finite3(xp) or not particle_moving(x, x_start, p):
-        return
-    g = p // num_vertices
-    w = g // strands_per_world
-    reach = 2.0 * radius
-    queries = NEIGHBOUR_CELLS
-    query_radius = 0.25 * cell_width  # within the cell around a cell's centre: the query visits that cell alone
-    if threads_per_particle == 1:
-        queries = 1  # one query around the particle visits all 27 cells in turn
-        query_radius = reach
-    acc = wp.vec3(0.0, 0.0, 0.0)
-    n_acc = float(0.0)
-    for c in range(t, queries, threads_per_particle):
-        centre = xp
-        if threads_per_particle > 1:
-            own = wp.vec3(wp.floor(xp[0] / cell_width), wp.floor(xp[1] / cell_width), wp.floor(xp[2] / cell_width))
-            offset = wp.vec3(float(c % 3 - 1), float((c // 3) % 3 - 1), float(c // 9 - 1))
-            centre = (own + offset + wp.vec3(0.5, 0.5, 0.5)) * cell_width
-            # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
-            near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * cell_width), wp.vec3(0.0))
-            if wp.length(near) >= reach + SLACK_ROUNDING:
-                continue
-        query = wp.hash_grid_query(grid, centre, query_radius, w)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            if j // num_vertices == g:
-                continue
-            d = xp - x[j]
-            dist = wp.length(d)
-            if dist >= reach or dist < EPS:
-                continue
-            target = wp.min(reach, wp.length(x_start[p] - x_start[j]))
-            if dist >= target:
-                continue
-            wj = inv_mass[j]
-            nrm = d / dist
-            pen = target - dist
-            corr = nrm * pen
-            rel = (xp - x_start[p]) - (x[j] - x_start[j])
-            rel_t = rel - nrm * wp.dot(rel, nrm)
-            lt = wp.length(rel_t)
-            if lt > EPS:
-                corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
-            acc = acc + corr * (wp_ / (wp_ + wj))
-            n_acc += 1.0
-            if wj > 0.0 and not particle_moving(x, x_start, j):
-                wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
-                wp.atomic_add(count, j, 1.0)
-    if n_acc > 0.0:
-        wp.atomic_add(delta, p, acc)
-        wp.atomic_add(count, p, n_acc)
-
-
-@wp.kernel
-def apply_contact_deltas(
-    x: wp.array(dtype=wp.vec3),
-    delta: wp.array(dtype=wp.vec3),
-    count: wp.array(dtype=float),
-    relax: float,
-    awake: wp.array(dtype=int),
-    num_vertices: int,
-):
-    """Move each particle by its averaged inter-strand correction; a strand so moved is awake."""
-    p = wp.tid()
-    c = count[p]
-    if c > 0.0:
-        x[p] = x[p] + delta[p] * (relax / c)
-        awake[p // num_vertices] = 1
-    delta[p] = wp.vec3(0.0, 0.0, 0.0)
-    count[p] = 0.0
 
 
 @wp.kernel

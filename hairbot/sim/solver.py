@@ -23,7 +23,7 @@ import warp as wp
 
 from hairbot.errors import ConfigError, HairbotError, SimulationDiverged
 from hairbot.head import HeadModel, default_head
-from hairbot.sim import kernels
+from hairbot.sim import contacts, kernels
 from hairbot.sim.config import SimConfig
 
 DIVERGENCE_LIMIT_M = 5.0
@@ -167,7 +167,6 @@ class HairSolver:
         self.x_start = wp.zeros(P, dtype=wp.vec3, device=dev)
         self.contact_delta = wp.zeros(P, dtype=wp.vec3, device=dev)
         self.contact_count = wp.zeros(P, dtype=float, device=dev)
-        self.grid_points = wp.zeros(P, dtype=wp.vec3, device=dev)
         self.inv_mass = scalar(inv_mass.astype(np.float32))
         self.rest_length = scalar(rest_length.astype(np.float32))
         self.rest_bend = scalar(rest_bend.astype(np.float32))
@@ -179,7 +178,6 @@ class HairSolver:
         # Sleeping strands (SimConfig.sleep_at_rest): every strand is solved at least once before it may rest.
         self.resting = wp.zeros(W * S, dtype=int, device=dev)
         self.awake = wp.zeros(W * S, dtype=int, device=dev)
-        self.world_of_particle = scalar(np.repeat(np.arange(W, dtype=np.int32), S * N), dtype=int)
 
         self.head_pose0 = wp.array(pose7.astype(np.float32), dtype=wp.transform, device=dev)
         self.head_pose1 = wp.array(pose7.astype(np.float32), dtype=wp.transform, device=dev)
@@ -228,11 +226,9 @@ class HairSolver:
         self.tool_collider.friction = cfg.tool_friction
         self.tool_collider.slack = wp.zeros(P, dtype=float, device=dev)
 
-        self.grid = None
+        self.contact_grid = None
         if cfg.inter_strand_contacts:
-            dim = _hash_grid_dim(P)
-            self.grid = wp.HashGrid(dim, dim, dim, device=dev)
-            self.grid.reserve(P, with_groups=True)
+            self.contact_grid = contacts.ContactGrid(W, S * N, 2.0 * cfg.particle_radius, dev)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
         # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
@@ -243,7 +239,7 @@ class HairSolver:
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
         # Threads per particle in the inter-strand contacts: one per neighbour cell on CUDA, one on the CPU.
-        self.contact_threads = kernels.NEIGHBOUR_CELLS if self.device.is_cuda else 1
+        self.contact_threads = contacts.NEIGHBOUR_CELLS if self.device.is_cuda else 1
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
@@ -332,14 +328,12 @@ class HairSolver:
             self.awake.zero_()
             launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.tool_collider, self.tool_active,
                    self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake, N, S)
-            if self.grid is not None:
-                launch(kernels.finite_grid_points, P, self.x, self.grid_points)
-                cell = 2.0 * cfg.particle_radius  # one contact distance: a particle's partners lie in 27 cells
-                self.grid.build(self.grid_points, cell, groups=self.world_of_particle)
-                launch(kernels.inter_strand_contacts, (P, self.contact_threads), self.grid.id, cell, self.x,
-                       self.x_start, self.inv_mass, self.contact_delta, self.contact_count, cfg.particle_radius,
-                       cfg.hair_friction, N, S, self.contact_threads)
-                launch(kernels.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
+            if self.contact_grid is not None:
+                self.contact_grid.build(self.x, self.x_start, self.inv_mass)
+                launch(contacts.inter_strand_contacts, (P, self.contact_threads), self.contact_grid.sorted,
+                       self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction, N,
+                       self.contact_threads)
+                launch(contacts.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
                        cfg.relaxation, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
@@ -503,11 +497,3 @@ def _distance_grid_bounds(grid: np.ndarray, voxel: float) -> tuple[float, float]
     boundary = min(float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0],
                                                      grid[:, :, -1]))
     return math.sqrt(3.0) * max(steepest, 1.0), boundary
-
-
-def _hash_grid_dim(num_particles: int) -> int:
-    """Slots per axis of the inter-strand contact grid: a power of two in [16, 128] with about four slots per
-    particle. Far cells share slots (the grid wraps around), which only adds candidates that the distance test
-    drops; while every build clears every slot, and 128^3 of them took ~1 ms a substep on a 2-core CPU for a
-    200-strand style (a sixth of its step)."""
-    return int(min(128, max(16, 2 ** math.ceil(math.log2((4.0 * num_particles) ** (1.0 / 3.0))))))

@@ -1,0 +1,225 @@
+"""Inter-strand contacts: particles sorted by contact cell, one contact pass per substep, averaged deltas.
+
+Each substep the particles are sorted by their cell of a grid one contact distance (2 r) wide, world by world,
+and their positions, substep-start positions and inverse masses copied in that order (`ContactGrid.build`).
+A cell's particles then lie side by side in memory: a query reads them in a run instead of following indices
+into the strand-ordered arrays, whose loads scatter over the whole state (a hash grid's way). The pass itself
+(`inter_strand_contacts`) walks the particles in cell order too, so neighbouring threads read the same cells.
+"""
+
+from __future__ import annotations
+
+import math
+
+import warp as wp
+
+from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3, particle_moving
+
+NEIGHBOUR_CELLS = wp.constant(27)
+"""Cells of the contact grid around a particle's own (3 x 3 x 3; a cell is one contact distance wide)."""
+
+FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
+"""Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
+cell (the divergence check reports it at its next cadence)."""
+
+
+@wp.struct
+class SortedParticles:
+    """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
+
+    order: wp.array(dtype=int)  # sorted slot -> particle
+    x: wp.array(dtype=wp.vec3)
+    x_start: wp.array(dtype=wp.vec3)
+    inv_mass: wp.array(dtype=float)
+    start: wp.array(dtype=int)  # per cell slot
+    end: wp.array(dtype=int)
+    cell_width: float
+    dim: int  # slots per axis and world: cells dim apart share a slot (the grid wraps around)
+    particles_per_world: int
+
+
+@wp.func
+def cell_of(p: wp.vec3, cell_width: float) -> wp.vec3i:
+    return wp.vec3i(int(wp.floor(p[0] / cell_width)), int(wp.floor(p[1] / cell_width)),
+                    int(wp.floor(p[2] / cell_width)))
+
+
+@wp.func
+def cell_slot(cell: wp.vec3i, world: int, dim: int) -> int:
+    """Slot of a cell in its world's dim^3 block; dim is a power of two, so & wraps negative cells too."""
+    m = dim - 1
+    return ((world * dim + (cell[2] & m)) * dim + (cell[1] & m)) * dim + (cell[0] & m)
+
+
+@wp.kernel
+def cell_keys(
+    x: wp.array(dtype=wp.vec3),
+    cell_width: float,
+    dim: int,
+    particles_per_world: int,
+    keys: wp.array(dtype=int),
+    order: wp.array(dtype=int),
+):
+    p = wp.tid()
+    xp = x[p]
+    if not is_finite3(xp):
+        xp = FAR_AWAY
+    keys[p] = cell_slot(cell_of(xp, cell_width), p // particles_per_world, dim)
+    order[p] = p
+
+
+@wp.kernel
+def gather_sorted(
+    keys: wp.array(dtype=int),
+    x: wp.array(dtype=wp.vec3),
+    x_start: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    count: int,
+    out: SortedParticles,
+):
+    """Copy each particle into its sorted slot and mark where each occupied cell's run starts and ends."""
+    i = wp.tid()
+    key = keys[i]
+    if i == 0 or keys[i - 1] != key:
+        out.start[key] = i
+    if i == count - 1 or keys[i + 1] != key:
+        out.end[key] = i + 1
+    p = out.order[i]
+    xp = x[p]
+    if not is_finite3(xp):
+        xp = FAR_AWAY
+    out.x[i] = xp
+    out.x_start[i] = x_start[p]
+    out.inv_mass[i] = inv_mass[p]
+
+
+def slots_per_axis(particles_per_world: int) -> int:
+    """Cell slots per axis and world: a power of two in [16, 64] with about four slots per particle. 64 cells
+    of the paper's 1 cm span a whole head of hair (no two of its cells share a slot); at 32 worlds of 200K
+    particles the slots' start and end take 67 MB."""
+    return int(min(64, max(16, 2 ** math.ceil(math.log2((4.0 * particles_per_world) ** (1.0 / 3.0))))))
+
+
+class ContactGrid:
+    """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
+
+    def __init__(self, num_worlds: int, particles_per_world: int, cell_width: float, device: wp.context.Device):
+        self.count = num_worlds * particles_per_world
+        self.device = device
+        dim = slots_per_axis(particles_per_world)
+        slots = num_worlds * dim**3
+        self.key_bits = max(1, (slots - 1).bit_length())
+        # The radix sort works in place on arrays twice the sorted length.
+        self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
+        self.sorted = SortedParticles()
+        self.sorted.order = wp.zeros(2 * self.count, dtype=int, device=device)
+        self.sorted.x = wp.zeros(self.count, dtype=wp.vec3, device=device)
+        self.sorted.x_start = wp.zeros(self.count, dtype=wp.vec3, device=device)
+        self.sorted.inv_mass = wp.zeros(self.count, dtype=float, device=device)
+        self.sorted.start = wp.zeros(slots, dtype=int, device=device)
+        self.sorted.end = wp.zeros(slots, dtype=int, device=device)
+        self.sorted.cell_width = cell_width
+        self.sorted.dim = dim
+        self.sorted.particles_per_world = particles_per_world
+
+    def build(self, x: wp.array, x_start: wp.array, inv_mass: wp.array) -> None:
+        s, n = self.sorted, self.count
+        wp.launch(cell_keys, n, device=self.device,
+                  inputs=[x, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order])
+        wp.utils.radix_sort_pairs(self.keys, s.order, n, end_bit=self.key_bits)
+        s.start.zero_()  # an empty cell reads [0, 0)
+        s.end.zero_()
+        wp.launch(gather_sorted, n, device=self.device, inputs=[self.keys, x, x_start, inv_mass, n, s])
+
+
+@wp.kernel
+def inter_strand_contacts(
+    s: SortedParticles,
+    delta: wp.array(dtype=wp.vec3),
+    count: wp.array(dtype=float),
+    radius: float,
+    friction: float,
+    num_vertices: int,
+    threads_per_particle: int,
+):
+    """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
+    of a particle takes cells t, t + threads_per_particle, ... of the 27 around it.
+
+    A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
+    start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
+    Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
+    of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
+    to a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
+
+    On CUDA each cell is its own thread: at the paper's density a 2 r ball holds ~100 particles and the 27
+    cells several hundred, and one thread walking them all waited on each load in turn (on an H100 this pass
+    was 77 % of a paper-scale step while combing). On the CPU one thread takes all 27.
+    """
+    i, t = wp.tid()
+    wp_ = s.inv_mass[i]
+    xp = s.x[i]
+    if wp_ == 0.0 or not particle_moving(s.x, s.x_start, i):
+        return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
+    p = s.order[i]
+    g = p // num_vertices
+    w = p // s.particles_per_world
+    reach = 2.0 * radius
+    own = cell_of(xp, s.cell_width)
+    acc = wp.vec3(0.0, 0.0, 0.0)
+    n_acc = float(0.0)
+    for c in range(t, NEIGHBOUR_CELLS, threads_per_particle):
+        cell = own + wp.vec3i(c % 3 - 1, (c // 3) % 3 - 1, c // 9 - 1)
+        # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
+        centre = (wp.vec3(float(cell[0]), float(cell[1]), float(cell[2])) + wp.vec3(0.5)) * s.cell_width
+        near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * s.cell_width), wp.vec3(0.0))
+        if wp.length(near) >= reach + SLACK_ROUNDING:
+            continue
+        slot = cell_slot(cell, w, s.dim)
+        for k in range(s.start[slot], s.end[slot]):
+            j = s.order[k]
+            if j // num_vertices == g:
+                continue
+            xj = s.x[k]
+            d = xp - xj
+            dist = wp.length(d)
+            if dist >= reach or dist < EPS:
+                continue
+            target = wp.min(reach, wp.length(s.x_start[i] - s.x_start[k]))
+            if dist >= target:
+                continue
+            wj = s.inv_mass[k]
+            nrm = d / dist
+            pen = target - dist
+            corr = nrm * pen
+            rel = (xp - s.x_start[i]) - (xj - s.x_start[k])
+            rel_t = rel - nrm * wp.dot(rel, nrm)
+            lt = wp.length(rel_t)
+            if lt > EPS:
+                corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
+            acc = acc + corr * (wp_ / (wp_ + wj))
+            n_acc += 1.0
+            if wj > 0.0 and not particle_moving(s.x, s.x_start, k):
+                wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
+                wp.atomic_add(count, j, 1.0)
+    if n_acc > 0.0:
+        wp.atomic_add(delta, p, acc)
+        wp.atomic_add(count, p, n_acc)
+
+
+@wp.kernel
+def apply_contact_deltas(
+    x: wp.array(dtype=wp.vec3),
+    delta: wp.array(dtype=wp.vec3),
+    count: wp.array(dtype=float),
+    relax: float,
+    awake: wp.array(dtype=int),
+    num_vertices: int,
+):
+    """Move each particle by its averaged inter-strand correction; a strand so moved is awake."""
+    p = wp.tid()
+    c = count[p]
+    if c > 0.0:
+        x[p] = x[p] + delta[p] * (relax / c)
+        awake[p // num_vertices] = 1
+    delta[p] = wp.vec3(0.0, 0.0, 0.0)
+    count[p] = 0.0
