@@ -397,13 +397,13 @@ def brute_force_corrections(scene: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
     """The sorted-grid contact pass against all pairs, with two overlapping worlds: the same pairs (counts)
-    and the same summed corrections, for one thread per particle (CPU) and per neighbour cell (CUDA's form)."""
+    and the same summed corrections, for one thread per particle (CPU) and per row of cells (CUDA's form)."""
     from hairbot.sim import contacts
 
     scene = dense_contact_scene(worlds=2)
     d_ref, c_ref = brute_force_corrections(scene)
     assert c_ref.sum() > 10 * len(c_ref)  # dense: most particles have many partners
-    for threads in (1, contacts.NEIGHBOUR_CELLS):
+    for threads in (1, 4, contacts.NEIGHBOUR_ROWS):
         d, c = inter_strand_corrections(scene, "cpu", threads)
         same = c == c_ref
         assert same.mean() > 0.999, (~same).sum()  # float32 against float64 right at a contact distance
@@ -416,7 +416,7 @@ def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
 
     scene = dense_contact_scene(worlds=2)
     d_ref, c_ref = brute_force_corrections(scene)
-    d, c = inter_strand_corrections(scene, "cuda:0", contacts.NEIGHBOUR_CELLS)
+    d, c = inter_strand_corrections(scene, "cuda:0", contacts.NEIGHBOUR_ROWS)
     same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
     assert same.mean() > 0.999, (~same).sum()
     np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)

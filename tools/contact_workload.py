@@ -35,7 +35,7 @@ def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int
     reach = 2.0 * radius
     own = contacts.cell_of(s.x[i], s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
-    for c in range(contacts.NEIGHBOUR_CELLS):
+    for c in range(27):  # the 3 x 3 x 3 cells around its own
         cell = own + wp.vec3i(c % 3 - 1, (c // 3) % 3 - 1, c // 9 - 1)
         slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
         for k in range(s.start[slot], s.end[slot]):

@@ -15,8 +15,8 @@ import warp as wp
 
 from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3, particle_moving
 
-NEIGHBOUR_CELLS = wp.constant(27)
-"""Cells of the contact grid around a particle's own (3 x 3 x 3; a cell is one contact distance wide)."""
+NEIGHBOUR_ROWS = wp.constant(9)
+"""Rows of 3 cells along x around a particle's cell (3 x 3 x 3 cells; a cell is one contact distance wide)."""
 
 FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 """Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
@@ -132,6 +132,52 @@ class ContactGrid:
         wp.launch(gather_sorted, n, device=self.device, inputs=[self.keys, x, x_start, inv_mass, n, s])
 
 
+@wp.func
+def contacts_in_run(
+    s: SortedParticles,
+    i: int,
+    lo: int,
+    hi: int,
+    reach: float,
+    friction: float,
+    num_vertices: int,
+    delta: wp.array(dtype=wp.vec3),
+    count: wp.array(dtype=float),
+) -> wp.vec4:
+    """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1: returns its own summed
+    correction and contact count; scatters the partner's share to each resting partner."""
+    xp, xp_start, wp_ = s.x[i], s.x_start[i], s.inv_mass[i]
+    g = s.order[i] // num_vertices
+    acc = wp.vec4(0.0)
+    for k in range(lo, hi):
+        j = s.order[k]
+        if j // num_vertices == g:
+            continue
+        xj = s.x[k]
+        d = xp - xj
+        dist = wp.length(d)
+        if dist >= reach or dist < EPS:
+            continue
+        target = wp.min(reach, wp.length(xp_start - s.x_start[k]))
+        if dist >= target:
+            continue
+        wj = s.inv_mass[k]
+        nrm = d / dist
+        pen = target - dist
+        corr = nrm * pen
+        rel = (xp - xp_start) - (xj - s.x_start[k])
+        rel_t = rel - nrm * wp.dot(rel, nrm)
+        lt = wp.length(rel_t)
+        if lt > EPS:
+            corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
+        own = corr * (wp_ / (wp_ + wj))
+        acc = acc + wp.vec4(own[0], own[1], own[2], 1.0)
+        if wj > 0.0 and not particle_moving(s.x, s.x_start, k):
+            wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
+            wp.atomic_add(count, j, 1.0)
+    return acc
+
+
 @wp.kernel
 def inter_strand_contacts(
     s: SortedParticles,
@@ -143,7 +189,7 @@ def inter_strand_contacts(
     threads_per_particle: int,
 ):
     """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
-    of a particle takes cells t, t + threads_per_particle, ... of the 27 around it.
+    of a particle takes rows t, t + threads_per_particle, ... of the 9 rows of 3 cells around it.
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
@@ -151,59 +197,41 @@ def inter_strand_contacts(
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
     to a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
 
-    On CUDA each cell is its own thread: at the paper's density a 2 r ball holds ~100 particles and the 27
-    cells several hundred, and one thread walking them all waited on each load in turn (on an H100 this pass
-    was 77 % of a paper-scale step while combing). On the CPU one thread takes all 27.
+    The 3 cells of a row along x are consecutive slots, so their particles are one run of the sorted order
+    (unless the grid wraps there): a row is one loop. On CUDA each row is its own thread: at the paper's
+    density a 2 r ball holds ~100 particles and the 27 cells several hundred, and one thread walking them all
+    waited on each load in turn (on an H100 this pass was 77 % of a paper-scale step while combing). On the
+    CPU one thread takes all 9.
     """
     i, t = wp.tid()
-    wp_ = s.inv_mass[i]
     xp = s.x[i]
-    if wp_ == 0.0 or not particle_moving(s.x, s.x_start, i):
+    if s.inv_mass[i] == 0.0 or not particle_moving(s.x, s.x_start, i):
         return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
-    p = s.order[i]
-    g = p // num_vertices
-    w = p // s.particles_per_world
+    w = s.order[i] // s.particles_per_world
     reach = 2.0 * radius
     own = cell_of(xp, s.cell_width)
-    acc = wp.vec3(0.0, 0.0, 0.0)
-    n_acc = float(0.0)
-    for c in range(t, NEIGHBOUR_CELLS, threads_per_particle):
-        cell = own + wp.vec3i(c % 3 - 1, (c // 3) % 3 - 1, c // 9 - 1)
-        # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
-        centre = (wp.vec3(float(cell[0]), float(cell[1]), float(cell[2])) + wp.vec3(0.5)) * s.cell_width
-        near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * s.cell_width), wp.vec3(0.0))
-        if wp.length(near) >= reach + SLACK_ROUNDING:
-            continue
-        slot = cell_slot(cell, w, s.dim)
-        for k in range(s.start[slot], s.end[slot]):
-            j = s.order[k]
-            if j // num_vertices == g:
+    acc = wp.vec4(0.0)
+    for r in range(t, NEIGHBOUR_ROWS, threads_per_particle):
+        lo, hi = int(0), int(0)  # the run of sorted slots gathered so far
+        for dx in range(-1, 2):
+            cell = own + wp.vec3i(dx, r % 3 - 1, r // 3 - 1)
+            # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
+            centre = (wp.vec3(float(cell[0]), float(cell[1]), float(cell[2])) + wp.vec3(0.5)) * s.cell_width
+            near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * s.cell_width), wp.vec3(0.0))
+            if wp.length(near) >= reach + SLACK_ROUNDING:
                 continue
-            xj = s.x[k]
-            d = xp - xj
-            dist = wp.length(d)
-            if dist >= reach or dist < EPS:
-                continue
-            target = wp.min(reach, wp.length(s.x_start[i] - s.x_start[k]))
-            if dist >= target:
-                continue
-            wj = s.inv_mass[k]
-            nrm = d / dist
-            pen = target - dist
-            corr = nrm * pen
-            rel = (xp - s.x_start[i]) - (xj - s.x_start[k])
-            rel_t = rel - nrm * wp.dot(rel, nrm)
-            lt = wp.length(rel_t)
-            if lt > EPS:
-                corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
-            acc = acc + corr * (wp_ / (wp_ + wj))
-            n_acc += 1.0
-            if wj > 0.0 and not particle_moving(s.x, s.x_start, k):
-                wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
-                wp.atomic_add(count, j, 1.0)
-    if n_acc > 0.0:
-        wp.atomic_add(delta, p, acc)
-        wp.atomic_add(count, p, n_acc)
+            slot = cell_slot(cell, w, s.dim)
+            start, end = int(s.start[slot]), int(s.end[slot])
+            if end > start:
+                if start != hi:  # not adjacent to the run (a skipped cell, or the grid wraps): walk it first
+                    acc += contacts_in_run(s, i, lo, hi, reach, friction, num_vertices, delta, count)
+                    lo = start
+                hi = end
+        acc += contacts_in_run(s, i, lo, hi, reach, friction, num_vertices, delta, count)
+    if acc[3] > 0.0:
+        p = s.order[i]
+        wp.atomic_add(delta, p, wp.vec3(acc[0], acc[1], acc[2]))
+        wp.atomic_add(count, p, acc[3])
 
 
 @wp.kernel

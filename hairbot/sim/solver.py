@@ -238,8 +238,8 @@ class HairSolver:
             self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
-        # Threads per particle in the inter-strand contacts: one per neighbour cell on CUDA, one on the CPU.
-        self.contact_threads = contacts.NEIGHBOUR_CELLS if self.device.is_cuda else 1
+        # Threads per particle in the inter-strand contacts: one per row of cells on CUDA, one on the CPU.
+        self.contact_threads = contacts.NEIGHBOUR_ROWS if self.device.is_cuda else 1
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
