@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hairbot.errors import SimulationDiverged
+from hairbot.errors import ConfigError, SimulationDiverged
 from hairbot.head import default_head
 from hairbot.sim import HairInputError, HairSolver, SimConfig, checks
 
@@ -430,6 +430,8 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     for particles in (1, 100, 6400, 200_000):
         dim = contacts.slots_per_axis(particles)
         assert dim & (dim - 1) == 0 and 16 <= dim <= 64 and (dim == 64 or dim**3 >= 4 * particles)
+    with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
+        contacts.ContactGrid(9000, 200_000, 0.01, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)
     x = scene["x"].copy()
     x[5] = np.nan  # a diverged particle must not index a cell

@@ -13,6 +13,7 @@ import math
 
 import warp as wp
 
+from hairbot.errors import ConfigError
 from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3, particle_moving
 
 NEIGHBOUR_ROWS = wp.constant(9)
@@ -108,6 +109,9 @@ class ContactGrid:
         self.device = device
         dim = slots_per_axis(particles_per_world)
         slots = num_worlds * dim**3
+        if slots >= 2**31:
+            raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
+                              f"int32 sort keys; run at most {(2**31 - 1) // dim**3} worlds per solver")
         self.key_bits = max(1, (slots - 1).bit_length())
         # The radix sort works in place on arrays twice the sorted length.
         self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
