@@ -350,7 +350,8 @@ def dense_contact_scene(worlds: int = 1) -> dict:
             "per_world": n, "worlds": worlds}
 
 
-def inter_strand_corrections(scene: dict, device: str, threads: int) -> tuple[np.ndarray, np.ndarray]:
+def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1
+                             ) -> tuple[np.ndarray, np.ndarray]:
     """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
     import warp as wp
 
@@ -358,7 +359,8 @@ def inter_strand_corrections(scene: dict, device: str, threads: int) -> tuple[np
 
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
     x, inv_mass = arr(scene["x"]), arr(scene["inv_mass"], float)
-    grid = contacts.ContactGrid(scene["worlds"], scene["per_world"], 2.0 * scene["radius"], wp.get_device(device))
+    grid = contacts.ContactGrid(scene["worlds"], scene["per_world"], scene["radius"], wp.get_device(device),
+                                cells_per_reach)
     grid.build(x, arr(scene["x_start"]), inv_mass)
     n = len(scene["x"])
     delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
@@ -403,8 +405,8 @@ def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
     scene = dense_contact_scene(worlds=2)
     d_ref, c_ref = brute_force_corrections(scene)
     assert c_ref.sum() > 10 * len(c_ref)  # dense: most particles have many partners
-    for threads in (1, 4, contacts.NEIGHBOUR_ROWS):
-        d, c = inter_strand_corrections(scene, "cpu", threads)
+    for threads, cells_per_reach in ((1, 1), (4, 1), (9, 1), (1, 2), (25, 2), (1, 3)):
+        d, c = inter_strand_corrections(scene, "cpu", threads, cells_per_reach)
         same = c == c_ref
         assert same.mean() > 0.999, (~same).sum()  # float32 against float64 right at a contact distance
         np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
@@ -416,7 +418,7 @@ def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
 
     scene = dense_contact_scene(worlds=2)
     d_ref, c_ref = brute_force_corrections(scene)
-    d, c = inter_strand_corrections(scene, "cuda:0", contacts.NEIGHBOUR_ROWS)
+    d, c = inter_strand_corrections(scene, "cuda:0", 25, cells_per_reach=2)
     same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
     assert same.mean() > 0.999, (~same).sum()
     np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
@@ -431,11 +433,11 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
         dim = contacts.slots_per_axis(particles)
         assert dim & (dim - 1) == 0 and 16 <= dim <= 64 and (dim == 64 or dim**3 >= 4 * particles)
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
-        contacts.ContactGrid(9000, 200_000, 0.01, wp.get_device("cpu"))
+        contacts.ContactGrid(9000, 200_000, 0.005, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)
     x = scene["x"].copy()
     x[5] = np.nan  # a diverged particle must not index a cell
-    grid = contacts.ContactGrid(2, scene["per_world"], 0.008, wp.get_device("cpu"))
+    grid = contacts.ContactGrid(2, scene["per_world"], 0.004, wp.get_device("cpu"))
     grid.build(*(wp.array(a, dtype=dt, device="cpu") for a, dt in
                  ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))))
     s = grid.sorted

@@ -32,14 +32,15 @@ BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 three multipliers written+read; contact record written+read. (The contact grid's sort comes on top.)"""
 
 
-def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool) -> HairSolver:
+def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
+                cells: int) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
-                      lanes_per_strand=lanes)
+                      lanes_per_strand=lanes, contact_cells_per_reach=cells)
 
 
 def timed_steps(solver: HairSolver, steps: int) -> tuple[float, int]:
@@ -117,15 +118,18 @@ def main() -> None:
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
                         help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
+    parser.add_argument("--contact-cells", type=int, nargs="+", default=[1],
+                        help="contact grid cells per contact distance to compare (HairSolver.contact_cells_per_reach)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on") for w in args.worlds for lanes in (args.lanes if device.is_cuda else [None])
-               for sleep in args.sleep for g in ([True, False] if device.is_cuda else [False])]
-    for worlds, use_graph, lanes, sleep in configs:
-        solver = make_solver(args, worlds, use_graph, lanes, sleep)
+    configs = [(w, g, lanes, sleep == "on", cells) for w in args.worlds
+               for lanes in (args.lanes if device.is_cuda else [None]) for sleep in args.sleep
+               for cells in args.contact_cells for g in ([True, False] if device.is_cuda else [False])]
+    for worlds, use_graph, lanes, sleep, cells in configs:
+        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells)
         sec, contact_step = timed_steps(solver, args.steps)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
@@ -134,6 +138,7 @@ def main() -> None:
             "graph": use_graph,
             "lanes_per_strand": solver.lanes_per_strand,
             "sleep_at_rest": sleep,
+            "contact_cells_per_reach": cells,
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
             "comb_in_hair_from_step": contact_step,
@@ -148,7 +153,7 @@ def main() -> None:
         rows.append(row)
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
-            f"sleep={'on ' if sleep else 'off'} "
+            f"sleep={'on ' if sleep else 'off'} cells={cells} "
             f"{solver.num_strands}x{solver.num_vertices}: "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "

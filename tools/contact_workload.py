@@ -5,8 +5,8 @@ how many candidates, partners within 2 r and contacts each finds.
     python tools/contact_workload.py --preset paper --at 38 45 60 --json out/contact_workload.json
 
 At each step in `--at` it replays the next substep's prediction (x_start = x, x += v h, as `integrate` does)
-and walks the same 27 cells of the same grid as `hairbot.sim.contacts.inter_strand_contacts`, counting
-instead of correcting (it leaves out the pass's pruning of cells beyond 2 r). The counts say what the pass's
+and walks the same (2 n + 1)^3 cells of the same grid as `hairbot.sim.contacts.inter_strand_contacts`,
+counting instead of correcting (it leaves out the pass's pruning of cells beyond 2 r). The counts say what the pass's
 time is made of: moving particles x candidates.
 """
 
@@ -35,8 +35,10 @@ def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int
     reach = 2.0 * radius
     own = contacts.cell_of(s.x[i], s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
-    for c in range(27):  # the 3 x 3 x 3 cells around its own
-        cell = own + wp.vec3i(c % 3 - 1, (c // 3) % 3 - 1, c // 9 - 1)
+    n = s.cells_per_reach
+    side = 2 * n + 1
+    for c in range(side * side * side):
+        cell = own + wp.vec3i(c % side - n, (c // side) % side - n, c // (side * side) - n)
         slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
         for k in range(s.start[slot], s.end[slot]):
             found[0] += 1.0
@@ -50,7 +52,7 @@ def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int
     out[p] = found
 
 
-def workload(solver: HairSolver) -> dict:
+def workload(solver: HairSolver, cells_per_reach: int = 1) -> dict:
     """Counts for the substep that would follow the solver's current state."""
     cfg = solver.config
     h = cfg.substep_dt
@@ -63,7 +65,7 @@ def workload(solver: HairSolver) -> dict:
     predicted = x + free * (solver.v.numpy() * cfg.damping + gravity * (h * gravity_on)) * h  # as integrate()
     xs = wp.array(x, dtype=wp.vec3, device=dev)
     xp = wp.array(predicted, dtype=wp.vec3, device=dev)
-    grid = contacts.ContactGrid(solver.num_worlds, per_particle, 2.0 * cfg.particle_radius, dev)
+    grid = contacts.ContactGrid(solver.num_worlds, per_particle, cfg.particle_radius, dev, cells_per_reach)
     grid.build(xp, xs, solver.inv_mass)
     out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
     wp.launch(count_contacts, len(x), inputs=[grid.sorted, cfg.particle_radius, solver.num_vertices, out],
@@ -84,6 +86,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_demo_hair_arguments(parser)
     parser.add_argument("--at", type=int, nargs="+", default=[40, 60], help="steps of the stroke to count at")
+    parser.add_argument("--contact-cells", type=int, default=1, help="contact grid cells per contact distance")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
@@ -98,7 +101,7 @@ def main() -> None:
         solver.set_tool(tip, axis)
         solver.step()
         if k in args.at:
-            row = {"step": k, **workload(solver)}
+            row = {"step": k, **workload(solver, args.contact_cells)}
             rows.append(row)
             c = row["candidates"]
             print(f"step {k:4d}: {row['moving']:7d} of {row['particles']} particles query the grid "

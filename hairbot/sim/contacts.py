@@ -16,9 +16,6 @@ import warp as wp
 from hairbot.errors import ConfigError
 from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3, particle_moving
 
-NEIGHBOUR_ROWS = wp.constant(9)
-"""Rows of 3 cells along x around a particle's cell (3 x 3 x 3 cells; a cell is one contact distance wide)."""
-
 FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 """Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
 cell (the divergence check reports it at its next cadence)."""
@@ -35,6 +32,7 @@ class SortedParticles:
     start: wp.array(dtype=int)  # per cell slot
     end: wp.array(dtype=int)
     cell_width: float
+    cells_per_reach: int  # n: a cell is 2 r / n wide, a particle's partners lie in the (2 n + 1)^3 around it
     dim: int  # slots per axis and world: cells dim apart share a slot (the grid wraps around)
     particles_per_world: int
 
@@ -94,20 +92,27 @@ def gather_sorted(
     out.inv_mass[i] = inv_mass[p]
 
 
-def slots_per_axis(particles_per_world: int) -> int:
-    """Cell slots per axis and world: a power of two in [16, 64] with about four slots per particle. 64 cells
-    of the paper's 1 cm span a whole head of hair (no two of its cells share a slot); at 32 worlds of 200K
-    particles the slots' start and end take 67 MB."""
-    return int(min(64, max(16, 2 ** math.ceil(math.log2((4.0 * particles_per_world) ** (1.0 / 3.0))))))
+def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
+    """Cell slots per axis and world: a power of two in [16, 64 n] with about four slots per particle per
+    cell of the contact distance (n = cells_per_reach). 64 n cells of the paper's 1 cm / n span a whole head
+    of hair (no two of its cells share a slot); at 32 worlds of 200K particles the slots' start and end take
+    67 MB n^3."""
+    per_axis = (4.0 * particles_per_world) ** (1.0 / 3.0) * cells_per_reach
+    return int(min(64 * cells_per_reach, max(16, 2 ** math.ceil(math.log2(per_axis)))))
 
 
 class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
-    def __init__(self, num_worlds: int, particles_per_world: int, cell_width: float, device: wp.context.Device):
+    def __init__(self, num_worlds: int, particles_per_world: int, radius: float, device: wp.context.Device,
+                 cells_per_reach: int = 1):
+        if cells_per_reach not in (1, 2, 3):
+            raise ConfigError(f"cells_per_reach: expected 1, 2 or 3, received {cells_per_reach}")
         self.count = num_worlds * particles_per_world
         self.device = device
-        dim = slots_per_axis(particles_per_world)
+        self.rows = (2 * cells_per_reach + 1) ** 2
+        """Rows of cells along x around a particle's: the most threads the contact pass can use per particle."""
+        dim = slots_per_axis(particles_per_world, cells_per_reach)
         slots = num_worlds * dim**3
         if slots >= 2**31:
             raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
@@ -122,7 +127,8 @@ class ContactGrid:
         self.sorted.inv_mass = wp.zeros(self.count, dtype=float, device=device)
         self.sorted.start = wp.zeros(slots, dtype=int, device=device)
         self.sorted.end = wp.zeros(slots, dtype=int, device=device)
-        self.sorted.cell_width = cell_width
+        self.sorted.cell_width = 2.0 * radius / cells_per_reach
+        self.sorted.cells_per_reach = cells_per_reach
         self.sorted.dim = dim
         self.sorted.particles_per_world = particles_per_world
 
@@ -193,7 +199,8 @@ def inter_strand_contacts(
     threads_per_particle: int,
 ):
     """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
-    of a particle takes rows t, t + threads_per_particle, ... of the 9 rows of 3 cells around it.
+    of a particle takes rows t, t + threads_per_particle, ... of the (2 n + 1)^2 rows of 2 n + 1 cells around it
+    (`ContactGrid.rows`).
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
@@ -201,11 +208,11 @@ def inter_strand_contacts(
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
     to a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
 
-    The 3 cells of a row along x are consecutive slots, so their particles are one run of the sorted order
-    (unless the grid wraps there): a row is one loop. On CUDA each row is its own thread: at the paper's
-    density a 2 r ball holds ~100 particles and the 27 cells several hundred, and one thread walking them all
-    waited on each load in turn (on an H100 this pass was 77 % of a paper-scale step while combing). On the
-    CPU one thread takes all 9.
+    The cells of a row along x are consecutive slots, so their particles are one run of the sorted order
+    (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row is its own
+    thread: at the paper's density a 2 r ball holds ~100 particles and the cells around it several hundred,
+    and one thread walking them all waited on each load in turn (on an H100 this pass was 77 % of a
+    paper-scale step while combing). On the CPU one thread takes all rows.
     """
     i, t = wp.tid()
     xp = s.x[i]
@@ -215,11 +222,13 @@ def inter_strand_contacts(
     reach = 2.0 * radius
     own = cell_of(xp, s.cell_width)
     acc = wp.vec4(0.0)
-    for r in range(t, NEIGHBOUR_ROWS, threads_per_particle):
+    n = s.cells_per_reach
+    side = 2 * n + 1
+    for r in range(t, side * side, threads_per_particle):
         lo, hi = int(0), int(0)  # the run of sorted slots gathered so far
-        for dx in range(-1, 2):
-            cell = own + wp.vec3i(dx, r % 3 - 1, r // 3 - 1)
-            # A cell whose nearest point is 2 r away holds no partner: on average 6 of the 27 (corners, edges).
+        for dx in range(-n, n + 1):
+            cell = own + wp.vec3i(dx, r % side - n, r // side - n)
+            # A cell whose nearest point is 2 r away holds no partner (6 of 27 on average at n = 1).
             centre = (wp.vec3(float(cell[0]), float(cell[1]), float(cell[2])) + wp.vec3(0.5)) * s.cell_width
             near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * s.cell_width), wp.vec3(0.0))
             if wp.length(near) >= reach + SLACK_ROUNDING:

@@ -110,6 +110,8 @@ class HairSolver:
     rest angles and root anchors come from it). twist_gap: one int or one per world, given for the paper's
     100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
     lanes_per_strand: CUDA threads that solve one strand (default 32, one warp).
+    contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
+    see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups.
     """
 
     def __init__(
@@ -123,6 +125,7 @@ class HairSolver:
         T_world_head: np.ndarray | None = None,
         use_graph: bool | None = None,
         lanes_per_strand: int | None = None,
+        contact_cells_per_reach: int = 1,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -228,7 +231,7 @@ class HairSolver:
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
-            self.contact_grid = contacts.ContactGrid(W, S * N, 2.0 * cfg.particle_radius, dev)
+            self.contact_grid = contacts.ContactGrid(W, S * N, cfg.particle_radius, dev, contact_cells_per_reach)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
         # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
@@ -239,7 +242,9 @@ class HairSolver:
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
         # Threads per particle in the inter-strand contacts: one per row of cells on CUDA, one on the CPU.
-        self.contact_threads = contacts.NEIGHBOUR_ROWS if self.device.is_cuda else 1
+        self.contact_threads = 1
+        if self.device.is_cuda and self.contact_grid is not None:
+            self.contact_threads = self.contact_grid.rows
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
