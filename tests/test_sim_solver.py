@@ -346,7 +346,8 @@ def dense_contact_scene(worlds: int = 1) -> dict:
     inv_mass[::50] = 0.0
     shift = np.repeat(np.arange(worlds, dtype=np.float32), n)[:, None] * np.array([0.01, 0.0, 0.0], np.float32)
     return {"x": np.tile(x, (worlds, 1)) + shift, "x_start": np.tile(x_start, (worlds, 1)) + shift,
-            "inv_mass": np.tile(inv_mass, worlds), "radius": radius, "friction": 0.1, "vertices": vertices,
+            "inv_mass": np.tile(inv_mass, worlds), "radius": radius, "friction": 0.1, "strands": strands,
+            "vertices": vertices,
             "per_world": n, "worlds": worlds}
 
 
@@ -359,13 +360,13 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
 
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
     x, inv_mass = arr(scene["x"]), arr(scene["inv_mass"], float)
-    grid = contacts.ContactGrid(scene["worlds"], scene["per_world"], scene["radius"], wp.get_device(device),
-                                cells_per_reach)
+    grid = contacts.ContactGrid(scene["worlds"], scene["strands"], scene["vertices"], scene["radius"],
+                                wp.get_device(device), cells_per_reach)
     grid.build(x, arr(scene["x_start"]), inv_mass)
     n = len(scene["x"])
     delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
     wp.launch(contacts.inter_strand_contacts, (n, threads), device=device,
-              inputs=[grid.sorted, delta, count, scene["radius"], scene["friction"], scene["vertices"], threads])
+              inputs=[grid.sorted, delta, count, scene["radius"], scene["friction"], threads])
     return delta.numpy(), count.numpy()
 
 
@@ -433,17 +434,18 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
         dim = contacts.slots_per_axis(particles)
         assert dim & (dim - 1) == 0 and 16 <= dim <= 64 and (dim == 64 or dim**3 >= 4 * particles)
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
-        contacts.ContactGrid(9000, 200_000, 0.005, wp.get_device("cpu"))
+        contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)
     x = scene["x"].copy()
     x[5] = np.nan  # a diverged particle must not index a cell
-    grid = contacts.ContactGrid(2, scene["per_world"], 0.004, wp.get_device("cpu"))
+    grid = contacts.ContactGrid(2, scene["strands"], scene["vertices"], 0.004, wp.get_device("cpu"))
     grid.build(*(wp.array(a, dtype=dt, device="cpu") for a, dt in
                  ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))))
     s = grid.sorted
     order, xs = s.order.numpy()[: len(x)], s.x.numpy()
     assert sorted(order) == list(range(len(x)))  # a permutation
     np.testing.assert_array_equal(xs[order != 5], x[order[order != 5]])
+    np.testing.assert_array_equal(s.strand.numpy(), order // scene["vertices"])
     assert np.all(xs[order == 5] == 1.0e5)
     start, end = s.start.numpy(), s.end.numpy()
     assert (end - start).sum() == len(x)

@@ -25,13 +25,13 @@ from hairbot.sim.rollout import tool_pose_at
 
 
 @wp.kernel
-def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int, out: wp.array(dtype=wp.vec3)):
+def count_contacts(s: contacts.SortedParticles, radius: float, out: wp.array(dtype=wp.vec3)):
     """Per moving particle: (candidates its cells hold, other-strand partners within 2 r, contacts)."""
     i = wp.tid()
     if not kernels.particle_moving(s.x, s.x_start, i):
         return
     p = s.order[i]
-    g = p // num_vertices
+    g = s.strand[i]
     reach = 2.0 * radius
     own = contacts.cell_of(s.x[i], s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
@@ -42,7 +42,7 @@ def count_contacts(s: contacts.SortedParticles, radius: float, num_vertices: int
         slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
         for k in range(s.start[slot], s.end[slot]):
             found[0] += 1.0
-            if s.order[k] // num_vertices == g:
+            if s.strand[k] == g:
                 continue
             dist = wp.length(s.x[i] - s.x[k])
             if dist < reach:
@@ -65,11 +65,11 @@ def workload(solver: HairSolver, cells_per_reach: int = 1) -> dict:
     predicted = x + free * (solver.v.numpy() * cfg.damping + gravity * (h * gravity_on)) * h  # as integrate()
     xs = wp.array(x, dtype=wp.vec3, device=dev)
     xp = wp.array(predicted, dtype=wp.vec3, device=dev)
-    grid = contacts.ContactGrid(solver.num_worlds, per_particle, cfg.particle_radius, dev, cells_per_reach)
+    grid = contacts.ContactGrid(solver.num_worlds, solver.num_strands, solver.num_vertices, cfg.particle_radius, dev,
+                                cells_per_reach)
     grid.build(xp, xs, solver.inv_mass)
     out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
-    wp.launch(count_contacts, len(x), inputs=[grid.sorted, cfg.particle_radius, solver.num_vertices, out],
-              device=dev)
+    wp.launch(count_contacts, len(x), inputs=[grid.sorted, cfg.particle_radius, out], device=dev)
     counts = out.numpy()
     moving = counts[:, 0] > 0
     stats = {"particles": len(x), "moving": int(moving.sum()),

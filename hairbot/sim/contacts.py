@@ -26,6 +26,7 @@ class SortedParticles:
     """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
 
     order: wp.array(dtype=int)  # sorted slot -> particle
+    strand: wp.array(dtype=int)  # sorted slot -> global strand (a particle has no contact with its own)
     x: wp.array(dtype=wp.vec3)
     x_start: wp.array(dtype=wp.vec3)
     inv_mass: wp.array(dtype=float)
@@ -74,6 +75,7 @@ def gather_sorted(
     x_start: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     count: int,
+    num_vertices: int,
     out: SortedParticles,
 ):
     """Copy each particle into its sorted slot and mark where each occupied cell's run starts and ends."""
@@ -84,6 +86,7 @@ def gather_sorted(
     if i == count - 1 or keys[i + 1] != key:
         out.end[key] = i + 1
     p = out.order[i]
+    out.strand[i] = p // num_vertices
     xp = x[p]
     if not is_finite3(xp):
         xp = FAR_AWAY
@@ -104,11 +107,13 @@ def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
 class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
-    def __init__(self, num_worlds: int, particles_per_world: int, radius: float, device: wp.context.Device,
-                 cells_per_reach: int = 1):
+    def __init__(self, num_worlds: int, num_strands: int, num_vertices: int, radius: float,
+                 device: wp.context.Device, cells_per_reach: int = 1):
         if cells_per_reach not in (1, 2, 3):
             raise ConfigError(f"cells_per_reach: expected 1, 2 or 3, received {cells_per_reach}")
+        particles_per_world = num_strands * num_vertices
         self.count = num_worlds * particles_per_world
+        self.num_vertices = num_vertices
         self.device = device
         self.rows = (2 * cells_per_reach + 1) ** 2
         """Rows of cells along x around a particle's: the most threads the contact pass can use per particle."""
@@ -122,6 +127,7 @@ class ContactGrid:
         self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
         self.sorted = SortedParticles()
         self.sorted.order = wp.zeros(2 * self.count, dtype=int, device=device)
+        self.sorted.strand = wp.zeros(self.count, dtype=int, device=device)
         self.sorted.x = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.x_start = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.inv_mass = wp.zeros(self.count, dtype=float, device=device)
@@ -139,7 +145,8 @@ class ContactGrid:
         wp.utils.radix_sort_pairs(self.keys, s.order, n, end_bit=self.key_bits)
         s.start.zero_()  # an empty cell reads [0, 0)
         s.end.zero_()
-        wp.launch(gather_sorted, n, device=self.device, inputs=[self.keys, x, x_start, inv_mass, n, s])
+        wp.launch(gather_sorted, n, device=self.device,
+                  inputs=[self.keys, x, x_start, inv_mass, n, self.num_vertices, s])
 
 
 @wp.func
@@ -150,27 +157,30 @@ def contacts_in_run(
     hi: int,
     reach: float,
     friction: float,
-    num_vertices: int,
     delta: wp.array(dtype=wp.vec3),
     count: wp.array(dtype=float),
 ) -> wp.vec4:
     """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1: returns its own summed
     correction and contact count; scatters the partner's share to each resting partner."""
     xp, xp_start, wp_ = s.x[i], s.x_start[i], s.inv_mass[i]
-    g = s.order[i] // num_vertices
+    g = s.strand[i]
     acc = wp.vec4(0.0)
+    reach2 = reach * reach
     for k in range(lo, hi):
-        j = s.order[k]
-        if j // num_vertices == g:
+        if s.strand[k] == g:
             continue
         xj = s.x[k]
         d = xp - xj
-        dist = wp.length(d)
-        if dist >= reach or dist < EPS:
+        # Squared distances first: most pairs within reach are no contact, and need no square root.
+        dist2 = wp.dot(d, d)
+        if dist2 >= reach2 or dist2 < EPS * EPS:
             continue
-        target = wp.min(reach, wp.length(xp_start - s.x_start[k]))
-        if dist >= target:
+        gap = xp_start - s.x_start[k]
+        target2 = wp.min(reach2, wp.dot(gap, gap))
+        if dist2 >= target2:
             continue
+        dist = wp.sqrt(dist2)
+        target = wp.sqrt(target2)
         wj = s.inv_mass[k]
         nrm = d / dist
         pen = target - dist
@@ -183,6 +193,7 @@ def contacts_in_run(
         own = corr * (wp_ / (wp_ + wj))
         acc = acc + wp.vec4(own[0], own[1], own[2], 1.0)
         if wj > 0.0 and not particle_moving(s.x, s.x_start, k):
+            j = s.order[k]
             wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
             wp.atomic_add(count, j, 1.0)
     return acc
@@ -195,7 +206,6 @@ def inter_strand_contacts(
     count: wp.array(dtype=float),
     radius: float,
     friction: float,
-    num_vertices: int,
     threads_per_particle: int,
 ):
     """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
@@ -237,10 +247,10 @@ def inter_strand_contacts(
             start, end = int(s.start[slot]), int(s.end[slot])
             if end > start:
                 if start != hi:  # not adjacent to the run (a skipped cell, or the grid wraps): walk it first
-                    acc += contacts_in_run(s, i, lo, hi, reach, friction, num_vertices, delta, count)
+                    acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, count)
                     lo = start
                 hi = end
-        acc += contacts_in_run(s, i, lo, hi, reach, friction, num_vertices, delta, count)
+        acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, count)
     if acc[3] > 0.0:
         p = s.order[i]
         wp.atomic_add(delta, p, wp.vec3(acc[0], acc[1], acc[2]))

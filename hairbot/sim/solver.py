@@ -231,7 +231,7 @@ class HairSolver:
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
-            self.contact_grid = contacts.ContactGrid(W, S * N, cfg.particle_radius, dev, contact_cells_per_reach)
+            self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, contact_cells_per_reach)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
         # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
@@ -336,7 +336,7 @@ class HairSolver:
             if self.contact_grid is not None:
                 self.contact_grid.build(self.x, self.x_start, self.inv_mass)
                 launch(contacts.inter_strand_contacts, (P, self.contact_threads), self.contact_grid.sorted,
-                       self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction, N,
+                       self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction,
                        self.contact_threads)
                 launch(contacts.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
                        cfg.relaxation, self.awake, N)
