@@ -234,19 +234,24 @@ def inter_strand_contacts(
     acc = wp.vec4(0.0)
     n = s.cells_per_reach
     side = 2 * n + 1
+    cw = s.cell_width
     for r in range(t, side * side, threads_per_particle):
+        row = wp.vec2i(own[1] + r % side - n, own[2] + r // side - n)
+        # The row's cells within reach: those the ball of radius 2 r around the particle cuts along x.
+        gap_y = wp.max(wp.abs(xp[1] - (float(row[0]) + 0.5) * cw) - 0.5 * cw, 0.0)
+        gap_z = wp.max(wp.abs(xp[2] - (float(row[1]) + 0.5) * cw) - 0.5 * cw, 0.0)
+        chord2 = (reach + SLACK_ROUNDING) * (reach + SLACK_ROUNDING) - gap_y * gap_y - gap_z * gap_z
+        if chord2 <= 0.0:
+            continue  # the whole row is out of reach (at n = 1 on average 4 of the 9 rows' corners)
+        chord = wp.sqrt(chord2)
+        first = wp.max(own[0] - n, int(wp.floor((xp[0] - chord) / cw)))
+        last = wp.min(own[0] + n, int(wp.floor((xp[0] + chord) / cw)))
         lo, hi = int(0), int(0)  # the run of sorted slots gathered so far
-        for dx in range(-n, n + 1):
-            cell = own + wp.vec3i(dx, r % side - n, r // side - n)
-            # A cell whose nearest point is 2 r away holds no partner (6 of 27 on average at n = 1).
-            centre = (wp.vec3(float(cell[0]), float(cell[1]), float(cell[2])) + wp.vec3(0.5)) * s.cell_width
-            near = wp.max(wp.abs(xp - centre) - wp.vec3(0.5 * s.cell_width), wp.vec3(0.0))
-            if wp.length(near) >= reach + SLACK_ROUNDING:
-                continue
-            slot = cell_slot(cell, w, s.dim)
+        for cx in range(first, last + 1):
+            slot = cell_slot(wp.vec3i(cx, row[0], row[1]), w, s.dim)
             start, end = int(s.start[slot]), int(s.end[slot])
             if end > start:
-                if start != hi:  # not adjacent to the run (a skipped cell, or the grid wraps): walk it first
+                if start != hi:  # not adjacent to the run (the grid wraps here): walk the run first
                     acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, count)
                     lo = start
                 hi = end
