@@ -433,6 +433,9 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     for particles in (1, 100, 6400, 200_000):
         dim = contacts.slots_per_axis(particles)
         assert dim & (dim - 1) == 0 and 16 <= dim <= 64 and (dim == 64 or dim**3 >= 4 * particles)
+    rng = np.random.default_rng(1)
+    assert contacts.cells_per_reach(rng.uniform(0.0, 0.02, (1000, 3)), 0.005) == 2  # 125 per 1 cm cell: dense
+    assert contacts.cells_per_reach(rng.uniform(0.0, 1.0, (1000, 3)), 0.005) == 1  # about one per cell: sparse
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)

@@ -33,7 +33,7 @@ three multipliers written+read; contact record written+read. (The contact grid's
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
-                cells: int) -> HairSolver:
+                cells: int | None) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
@@ -118,8 +118,9 @@ def main() -> None:
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
                         help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
-    parser.add_argument("--contact-cells", type=int, nargs="+", default=[1],
-                        help="contact grid cells per contact distance to compare (HairSolver.contact_cells_per_reach)")
+    parser.add_argument("--contact-cells", type=int, nargs="+", default=[None],
+                        help="contact grid cells per contact distance to compare (HairSolver.contact_cells_per_reach; "
+                             "default: the solver's choice)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -138,7 +139,7 @@ def main() -> None:
             "graph": use_graph,
             "lanes_per_strand": solver.lanes_per_strand,
             "sleep_at_rest": sleep,
-            "contact_cells_per_reach": cells,
+            "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
             "comb_in_hair_from_step": contact_step,
@@ -153,7 +154,7 @@ def main() -> None:
         rows.append(row)
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
-            f"sleep={'on ' if sleep else 'off'} cells={cells} "
+            f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
             f"{solver.num_strands}x{solver.num_vertices}: "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
@@ -102,6 +103,23 @@ def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
     67 MB n^3."""
     per_axis = (4.0 * particles_per_world) ** (1.0 / 3.0) * cells_per_reach
     return int(min(64 * cells_per_reach, max(16, 2 ** math.ceil(math.log2(per_axis)))))
+
+
+DENSE_PARTICLES_PER_CELL = 8.0
+"""Particles per occupied cell of one contact distance from which half-width cells pay (`cells_per_reach`)."""
+
+
+def cells_per_reach(rest_positions: np.ndarray, radius: float) -> int:
+    """Grid cells per contact distance for a hairstyle: 2 in dense hair, 1 in sparse hair.
+
+    Half-width cells hold half the candidates beyond reach but cost 5 lookups a row instead of 3: on the CPU
+    the paper's 2K x 100 strands (22-77 particles per occupied 1 cm cell) run their contacts 16 % faster
+    with them, cpu-small's 200 x 32 (about one particle per 4 mm cell) twice as slowly (BENCHMARKS.md).
+    """
+    points = np.asarray(rest_positions, dtype=np.float64).reshape(-1, 3)
+    cells = np.floor(points[np.isfinite(points).all(axis=1)] / (2.0 * radius)).astype(np.int64)
+    occupied = len(np.unique(cells, axis=0)) if len(cells) else 1
+    return 2 if len(cells) / occupied >= DENSE_PARTICLES_PER_CELL else 1
 
 
 class ContactGrid:

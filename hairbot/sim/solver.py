@@ -111,7 +111,8 @@ class HairSolver:
     100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
     lanes_per_strand: CUDA threads that solve one strand (default 32, one warp).
     contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
-    see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups.
+    see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
+    picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
     """
 
     def __init__(
@@ -125,7 +126,7 @@ class HairSolver:
         T_world_head: np.ndarray | None = None,
         use_graph: bool | None = None,
         lanes_per_strand: int | None = None,
-        contact_cells_per_reach: int = 1,
+        contact_cells_per_reach: int | None = None,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -231,7 +232,8 @@ class HairSolver:
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
-            self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, contact_cells_per_reach)
+            cells = contact_cells_per_reach or contacts.cells_per_reach(rest[0], cfg.particle_radius)
+            self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
         # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
