@@ -91,6 +91,23 @@ def test_distance_to_tool_path():
     np.testing.assert_allclose(distance_to_tool_path(points, stroke, num_poses=11), [0.02, 0.04, 0.03, 0.01])
 
 
+def test_distance_to_tool_path_matches_point_segment_distances_over_many_chunks():
+    """The expanded (matrix-product) form against plain point-to-segment distances, pose by pose, for more
+    points than one chunk holds and points right on the centre line (where the expansion cancels)."""
+    rng = np.random.default_rng(3)
+    stroke = Stroke(tips=rng.uniform(-0.1, 0.1, (6, 3)), axes=np.tile([0.0, 0.6, 0.8], (6, 1)), duration_s=1.0)
+    tips, axes = key_poses(stroke, 64)
+    seg = axes * 0.16
+    on_line = tips[rng.integers(0, 64, 500)] + rng.uniform(0, 1, (500, 1)) * seg[0]
+    points = np.concatenate([rng.uniform(-0.3, 0.3, (20_000, 3)), on_line])
+    reference = np.full(len(points), np.inf)
+    for a, s in zip(tips, seg):
+        t = np.clip((points - a) @ s / (s @ s), 0.0, 1.0)
+        reference = np.minimum(reference, np.linalg.norm(points - a - t[:, None] * s, axis=1))
+    d = distance_to_tool_path(points, stroke, num_poses=64, tool_length_m=0.16)
+    np.testing.assert_allclose(d, reference, rtol=1e-9, atol=1e-7)  # 0.1 um: far below any filter's scale
+
+
 def test_config_validation():
     with pytest.raises(Exception, match="contact_radius_voxels"):
         MotionConfig(contact_radius_voxels=0.0)

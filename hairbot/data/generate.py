@@ -679,18 +679,26 @@ def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, durat
     f = config.filters
     moved = np.zeros(len(before), np.int64)
     far = np.zeros(len(before), np.int64)
+    as_f32: dict[int, np.ndarray] = {}  # a state's displacement in float32, converted once for all its transitions
+
+    def displacement(row: int) -> np.ndarray:
+        if row not in as_f32:
+            as_f32[row] = sim.displacement[row].astype(np.float32)
+        return as_f32[row]
+
+    def largest_sq(v: np.ndarray) -> np.ndarray:  # [S, N, 3] -> [S], each strand's largest squared norm
+        return np.einsum("snc,snc->sn", v, v).max(axis=-1)
+
     for t, (a, b) in enumerate(zip(before, after)):
         if not (sim.valid[a] and sim.valid[b]):
             continue
-        displacement = sim.displacement[a].astype(np.float32)
-        xa = rest + displacement  # [S, N, 3] m
-        mask = np.linalg.norm(xa - (rest + sim.displacement[b].astype(np.float32)), axis=-1).max(axis=-1) > f.moved_m
+        mask = largest_sq(displacement(b) - displacement(a)) > f.moved_m**2
         moved[t] = int(mask.sum())
-        resting = np.linalg.norm(displacement, axis=-1).max(axis=-1) <= config.sim.gravity_threshold
-        started = mask & resting
+        started = mask & (largest_sq(displacement(a)) <= config.sim.gravity_threshold**2)
         if started.any():
             motion = Stroke(tips=path_tips[t], axes=path_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
-            d = distance_to_tool_path(xa[started].reshape(-1, 3), motion, num_poses=4 * config.key_poses,
+            xa = rest[started] + displacement(a)[started]
+            d = distance_to_tool_path(xa.reshape(-1, 3), motion, num_poses=4 * config.key_poses,
                                       tool_length_m=config.sim.tool_length)
             far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far
