@@ -125,3 +125,7 @@ def test_cuda_matches_cpu():
     cpu = motion_map_from_poses(tips, axes)
     gpu = motion_map_from_poses(tips.cuda(), axes.cuda())
     torch.testing.assert_close(gpu.cpu(), cpu, atol=1e-5, rtol=0)
+    rng_points = rng.uniform(-0.3, 0.3, (5_000, 3))
+    stroke = Stroke(tips=rng.uniform(-0.1, 0.1, (6, 3)), axes=np.tile([0.0, 0.6, 0.8], (6, 1)), duration_s=1.0)
+    np.testing.assert_allclose(distance_to_tool_path(rng_points, stroke, device="cuda"),
+                               distance_to_tool_path(rng_points, stroke), rtol=0, atol=1e-12)

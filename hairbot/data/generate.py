@@ -473,7 +473,7 @@ def generate_unit(
     with ShardWriter(root, unit.name) as writer:
         sim = _simulate(config, unit, plan, rest, hair.twist_gap, writer, device, ends_at, on_transitions, timings)
         clock = time.perf_counter()
-        stats = _write_unit(config, unit, plan, strokes, rest, sim, writer)
+        stats = _write_unit(config, unit, plan, strokes, rest, sim, writer, device)
         writer.commit({
             "format": SHARD_FORMAT, "version": VERSION, "unit": unit.to_dict(), "seed": config.seed,
             "sim": json_ready(dataclasses.asdict(config.sim)), "code_version": code_version(), "device": device,
@@ -594,8 +594,9 @@ class _Voxelizer:
         self.seconds += time.perf_counter() - clock
 
 
-def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: ShardWriter) -> dict:
-    """Transitions with their filter verdicts, the other arrays, and the stats."""
+def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: ShardWriter, device: str) -> dict:
+    """Transitions with their filter verdicts (their distances computed on `device`), the other arrays, and
+    the stats."""
     f = config.filters
     S, N = rest.shape[:2]
     j, first, last = plan.transitions.T
@@ -614,7 +615,7 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
     path_tips, path_axes = zip(*(key_poses_from_track(plan.tool_tip[w], plan.tool_axis[w], a, b, 2 * config.key_poses)
                                  for w, a, b in zip(world, stroke_start, path_stop)))
     moved, far_moved = _moved_strands(config, rest, sim, before, after, path_tips, path_axes,
-                                      (path_stop - stroke_start) * config.sim.dt)
+                                      (path_stop - stroke_start) * config.sim.dt, device)
     failed = np.stack([
         ~sim.valid[before] | ~sim.valid[after] | (sim.diverged_step[world] <= step_stop),
         np.maximum(sim.stretch[before], sim.stretch[after]) > f.max_stretch,
@@ -671,7 +672,7 @@ def _write_unit(config, unit, plan, strokes, rest, sim: _Simulated, writer: Shar
     }
 
 
-def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, duration_s
+def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, duration_s, device: str = "cpu"
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Per transition: strands that moved more than moved_m, and those of them that were at rest before it
     (within the gravity threshold of their rest shape) and stayed farther than far_m from the comb's path
@@ -699,7 +700,7 @@ def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, durat
             motion = Stroke(tips=path_tips[t], axes=path_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
             xa = rest[started] + displacement(a)[started]
             d = distance_to_tool_path(xa.reshape(-1, 3), motion, num_poses=4 * config.key_poses,
-                                      tool_length_m=config.sim.tool_length)
+                                      tool_length_m=config.sim.tool_length, device=device)
             far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far
 

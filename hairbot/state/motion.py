@@ -152,9 +152,10 @@ def motion_map_from_poses(
 
 
 def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 64,
-                          tool_length_m: float = TOOL_LENGTH_M) -> np.ndarray:
+                          tool_length_m: float = TOOL_LENGTH_M, device: str | torch.device = "cpu") -> np.ndarray:
     """Distance from points to the region the tool's centre line sweeps: the minimum over `num_poses` poses
-    uniform in time of the distance to that pose's centre line segment. points [P, 3] m -> [P] m (float64).
+    uniform in time of the distance to that pose's centre line segment. points [P, 3] m -> [P] m (float64,
+    computed on `device`).
 
     Expanded into matrix products over (point, pose) pairs, |p - a - t s|^2 = |p|^2 - 2 p.a + |a|^2
     - 2 t (p - a).s + t^2 |s|^2: the dataset filters ask this of ~10^5 strand vertices per transition."""
@@ -162,14 +163,15 @@ def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 6
     if p.ndim != 2 or p.shape[-1] != 3:
         raise ConfigError(f"distance_to_tool_path: expected points [P, 3], received shape {p.shape}")
     tips, axes = key_poses(stroke, num_poses)
-    tip, seg = tips.astype(np.float64), axes.astype(np.float64) * tool_length_m  # [K, 3]
+    as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float64, device=device)  # noqa: E731
+    tip, seg, q = as_tensor(tips), as_tensor(axes * tool_length_m), as_tensor(p)  # [K, 3], [K, 3], [P, 3]
     tip_seg, tip_tip, seg_seg = (tip * seg).sum(1), (tip * tip).sum(1), (seg * seg).sum(1)
-    best2 = np.empty(len(p))
+    best2 = torch.empty(len(q), dtype=torch.float64, device=q.device)
     step = max(1, (1 << 18) // len(tip))  # points per chunk: ~256K point-pose pairs at a time
-    for lo in range(0, len(p), step):
-        q = p[lo : lo + step]
-        along = q @ seg.T - tip_seg  # (p - a).s  [C, K]
-        t = np.clip(along / seg_seg, 0.0, 1.0)
-        d2 = (q * q).sum(1)[:, None] - 2.0 * (q @ tip.T) + tip_tip - t * (2.0 * along - t * seg_seg)
-        best2[lo : lo + step] = d2.min(axis=1)
-    return np.sqrt(np.maximum(best2, 0.0))
+    for lo in range(0, len(q), step):
+        c = q[lo : lo + step]
+        along = c @ seg.T - tip_seg  # (p - a).s  [C, K]
+        t = (along / seg_seg).clamp(0.0, 1.0)
+        d2 = (c * c).sum(1)[:, None] - 2.0 * (c @ tip.T) + tip_tip - t * (2.0 * along - t * seg_seg)
+        best2[lo : lo + step] = d2.min(dim=1).values
+    return best2.clamp_min(0.0).sqrt().cpu().numpy()
