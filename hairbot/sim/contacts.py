@@ -1,10 +1,12 @@
 """Inter-strand contacts: particles sorted by contact cell, one contact pass per substep, averaged deltas.
 
-Each substep the particles are sorted by their cell of a grid one contact distance (2 r) wide, world by world,
-and their positions, substep-start positions and inverse masses copied in that order (`ContactGrid.build`).
-A cell's particles then lie side by side in memory: a query reads them in a run instead of following indices
-into the strand-ordered arrays, whose loads scatter over the whole state (a hash grid's way). The pass itself
-(`inter_strand_contacts`) walks the particles in cell order too, so neighbouring threads read the same cells.
+Each substep the particles are sorted by their cell, world by world, of a grid 2 r / n wide (one contact
+distance, or half of one in dense hair: `cells_per_reach`), and their positions, substep-start positions,
+inverse masses and strands copied in that order (`ContactGrid.build`). A cell's particles then lie side by
+side in memory: a query reads them in a run instead of following indices into the strand-ordered arrays,
+whose loads scatter over the whole state (a hash grid's way; on an H100 this took the paper-scale step from
+42 to 158 steps/s, BENCHMARKS.md). The pass (`inter_strand_contacts`) walks the particles in cell order too,
+so neighbouring threads read the same cells, and a row of cells along x is one run.
 """
 
 from __future__ import annotations
