@@ -436,6 +436,10 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     rng = np.random.default_rng(1)
     assert contacts.cells_per_reach(rng.uniform(0.0, 0.02, (1000, 3)), 0.005) == 2  # 125 per 1 cm cell: dense
     assert contacts.cells_per_reach(rng.uniform(0.0, 1.0, (1000, 3)), 0.005) == 1  # about one per cell: sparse
+    hair = spiky_hair(strands=20, vertices=8, length=0.05)
+    assert HairSolver(hair, scheduled(), device="cpu").contact_threads == 1
+    with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.9 \(the rows of contact cells"):
+        HairSolver(hair, scheduled(), device="cpu", contact_threads=10)
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)

@@ -113,6 +113,8 @@ class HairSolver:
     contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
     see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
     picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
+    contact_threads: threads per particle in the inter-strand contact pass, each taking every k-th row of
+    cells (default: one per row on CUDA, one on the CPU).
     """
 
     def __init__(
@@ -127,6 +129,7 @@ class HairSolver:
         use_graph: bool | None = None,
         lanes_per_strand: int | None = None,
         contact_cells_per_reach: int | None = None,
+        contact_threads: int | None = None,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -243,10 +246,11 @@ class HairSolver:
             self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
-        # Threads per particle in the inter-strand contacts: one per row of cells on CUDA, one on the CPU.
-        self.contact_threads = 1
-        if self.device.is_cuda and self.contact_grid is not None:
-            self.contact_threads = self.contact_grid.rows
+        rows = self.contact_grid.rows if self.contact_grid is not None else 1
+        self.contact_threads = contact_threads or (rows if self.device.is_cuda else 1)
+        if not 1 <= self.contact_threads <= rows:
+            raise ConfigError(f"contact_threads must be in 1..{rows} (the rows of contact cells around a "
+                              f"particle), got {self.contact_threads}")
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
