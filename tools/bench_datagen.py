@@ -48,6 +48,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument("--out", type=Path, default=None, help="keep the dataset in this new folder")
+    parser.add_argument("--progress", action="store_true",
+                        help="show the generator's progress bar (a run cut short then still says how far it got)")
     args = parser.parse_args()
     if args.out is not None and args.out.exists():
         parser.error(f"--out {args.out} exists: a resumed dataset would time only its missing shards")
@@ -68,7 +70,7 @@ def main() -> None:
         generate_dataset(warm, Path(tmp) / "warmup", device=args.device, progress=False)
         start = time.perf_counter()
         root = args.out or Path(tmp) / "bench"
-        summary = generate_dataset(config, root, device=args.device, progress=False)
+        summary = generate_dataset(config, root, device=args.device, progress=args.progress)
         wall = time.perf_counter() - start
         world_steps = 0
         for path in complete_shards(root).values():

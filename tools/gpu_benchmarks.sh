@@ -28,4 +28,4 @@ step metrics 60 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1
     --json "$out/bench_metrics.json"
 step scene 120 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
 step datagen 330 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
-    --motions 32 --json "$out/bench_datagen.json"
+    --motions 32 --progress --json "$out/bench_datagen.json"
