@@ -24,6 +24,13 @@ FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 cell (the divergence check reports it at its next cadence)."""
 
 
+@wp.func
+def finite_or_far_away(x: wp.vec3) -> wp.vec3:
+    if is_finite3(x):
+        return x
+    return FAR_AWAY
+
+
 @wp.struct
 class SortedParticles:
     """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
@@ -64,10 +71,7 @@ def cell_keys(
     order: wp.array(dtype=int),
 ):
     p = wp.tid()
-    xp = x[p]
-    if not is_finite3(xp):
-        xp = FAR_AWAY
-    keys[p] = cell_slot(cell_of(xp, cell_width), p // particles_per_world, dim)
+    keys[p] = cell_slot(cell_of(finite_or_far_away(x[p]), cell_width), p // particles_per_world, dim)
     order[p] = p
 
 
@@ -90,10 +94,7 @@ def gather_sorted(
         out.end[key] = i + 1
     p = out.order[i]
     out.strand[i] = p // num_vertices
-    xp = x[p]
-    if not is_finite3(xp):
-        xp = FAR_AWAY
-    out.x[i] = xp
+    out.x[i] = finite_or_far_away(x[p])
     out.x_start[i] = x_start[p]
     out.inv_mass[i] = inv_mass[p]
 
