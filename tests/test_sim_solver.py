@@ -452,7 +452,11 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     order, xs = s.order.numpy()[: len(x)], s.x.numpy()
     assert sorted(order) == list(range(len(x)))  # a permutation
     np.testing.assert_array_equal(xs[order != 5], x[order[order != 5]])
-    np.testing.assert_array_equal(s.strand.numpy(), order // scene["vertices"])
+    tag = s.tag.numpy()
+    np.testing.assert_array_equal(tag >> 1, order // scene["vertices"])
+    moving = (np.linalg.norm(x - scene["x_start"], axis=1) > 1e-6) & (scene["inv_mass"] > 0)
+    moving[5] = scene["inv_mass"][5] > 0  # the NaN particle, parked FAR_AWAY, counts as moving (and finds no one)
+    np.testing.assert_array_equal(tag & 1, moving[order])
     assert np.all(xs[order == 5] == 1.0e5)
     start, end = s.start.numpy(), s.end.numpy()
     assert (end - start).sum() == len(x)

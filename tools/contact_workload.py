@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig, contacts, kernels
+from hairbot.sim import HairSolver, SimConfig, contacts
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
@@ -28,10 +28,10 @@ from hairbot.sim.rollout import tool_pose_at
 def count_contacts(s: contacts.SortedParticles, radius: float, out: wp.array(dtype=wp.vec3)):
     """Per moving particle: (candidates its cells hold, other-strand partners within 2 r, contacts)."""
     i = wp.tid()
-    if not kernels.particle_moving(s.x, s.x_start, i):
+    if not contacts.queries(s.tag[i]):
         return
     p = s.order[i]
-    g = s.strand[i]
+    g = contacts.strand_of(s.tag[i])
     reach = 2.0 * radius
     own = contacts.cell_of(s.x[i], s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
@@ -42,7 +42,7 @@ def count_contacts(s: contacts.SortedParticles, radius: float, out: wp.array(dty
         slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
         for k in range(s.start[slot], s.end[slot]):
             found[0] += 1.0
-            if s.strand[k] == g:
+            if contacts.strand_of(s.tag[k]) == g:
                 continue
             dist = wp.length(s.x[i] - s.x[k])
             if dist < reach:

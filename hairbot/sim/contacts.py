@@ -17,7 +17,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
-from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3, particle_moving
+from hairbot.sim.kernels import EPS, MOVING_M, SLACK_ROUNDING, is_finite3
 
 FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 """Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
@@ -36,7 +36,7 @@ class SortedParticles:
     """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
 
     order: wp.array(dtype=int)  # sorted slot -> particle
-    strand: wp.array(dtype=int)  # sorted slot -> global strand (a particle has no contact with its own)
+    tag: wp.array(dtype=int)  # sorted slot -> 2 x global strand + 1 if it queries (`strand_of`, `queries`)
     x: wp.array(dtype=wp.vec3)
     x_start: wp.array(dtype=wp.vec3)
     inv_mass: wp.array(dtype=float)
@@ -46,6 +46,18 @@ class SortedParticles:
     cells_per_reach: int  # n: a cell is 2 r / n wide, a particle's partners lie in the (2 n + 1)^3 around it
     dim: int  # slots per axis and world: cells dim apart share a slot (the grid wraps around)
     particles_per_world: int
+
+
+@wp.func
+def strand_of(tag: int) -> int:
+    """The particle's global strand (a particle has no contact with its own)."""
+    return tag >> 1
+
+
+@wp.func
+def queries(tag: int) -> bool:
+    """Free and moving: it looks for partners (only pairs with a moving particle can newly approach)."""
+    return (tag & 1) != 0
 
 
 @wp.func
@@ -93,8 +105,10 @@ def gather_sorted(
     if i == count - 1 or keys[i + 1] != key:
         out.end[key] = i + 1
     p = out.order[i]
-    out.strand[i] = p // num_vertices
-    out.x[i] = finite_or_far_away(x[p])
+    xp = finite_or_far_away(x[p])
+    moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
+    out.tag[i] = 2 * (p // num_vertices) + int(moving)
+    out.x[i] = xp
     out.x_start[i] = x_start[p]
     out.inv_mass[i] = inv_mass[p]
 
@@ -148,7 +162,7 @@ class ContactGrid:
         self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
         self.sorted = SortedParticles()
         self.sorted.order = wp.zeros(2 * self.count, dtype=int, device=device)
-        self.sorted.strand = wp.zeros(self.count, dtype=int, device=device)
+        self.sorted.tag = wp.zeros(self.count, dtype=int, device=device)
         self.sorted.x = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.x_start = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.inv_mass = wp.zeros(self.count, dtype=float, device=device)
@@ -182,13 +196,16 @@ def contacts_in_run(
     count: wp.array(dtype=float),
 ) -> wp.vec4:
     """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1: returns its own summed
-    correction and contact count; scatters the partner's share to each resting partner."""
+    correction and contact count; scatters the partner's share to each free partner. A pair of two moving
+    particles is the one's with the larger slot: the rule is symmetric (the other would find the opposite
+    correction), so each such pair is computed once."""
     xp, xp_start, wp_ = s.x[i], s.x_start[i], s.inv_mass[i]
-    g = s.strand[i]
+    g = strand_of(s.tag[i])
     acc = wp.vec4(0.0)
     reach2 = reach * reach
     for k in range(lo, hi):
-        if s.strand[k] == g:
+        tag = s.tag[k]
+        if strand_of(tag) == g or (k < i and queries(tag)):
             continue
         xj = s.x[k]
         d = xp - xj
@@ -213,7 +230,7 @@ def contacts_in_run(
             corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
         own = corr * (wp_ / (wp_ + wj))
         acc = acc + wp.vec4(own[0], own[1], own[2], 1.0)
-        if wj > 0.0 and not particle_moving(s.x, s.x_start, k):
+        if wj > 0.0:
             j = s.order[k]
             wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
             wp.atomic_add(count, j, 1.0)
@@ -237,7 +254,8 @@ def inter_strand_contacts(
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
     Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
-    to a resting partner (a moving partner handles its own). Corrections are averaged per particle (Jacobi).
+    to its partner (a pair of two moving particles is taken once, by the later slot: in the moving region
+    most partners move, and each used to compute the pair). Corrections are averaged per particle (Jacobi).
 
     The cells of a row along x are consecutive slots, so their particles are one run of the sorted order
     (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row is its own
@@ -246,9 +264,9 @@ def inter_strand_contacts(
     paper-scale step while combing). On the CPU one thread takes all rows.
     """
     i, t = wp.tid()
-    xp = s.x[i]
-    if s.inv_mass[i] == 0.0 or not particle_moving(s.x, s.x_start, i):
+    if not queries(s.tag[i]):
         return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
+    xp = s.x[i]
     w = s.order[i] // s.particles_per_world
     reach = 2.0 * radius
     own = cell_of(xp, s.cell_width)

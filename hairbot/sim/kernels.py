@@ -54,11 +54,6 @@ MOVING_M = wp.constant(1.0e-6)
 
 
 @wp.func
-def particle_moving(x: wp.array(dtype=wp.vec3), x_start: wp.array(dtype=wp.vec3), p: int) -> bool:
-    return wp.length(x[p] - x_start[p]) > MOVING_M
-
-
-@wp.func
 def lerp_axis(a: wp.vec3, b: wp.vec3, t: float) -> wp.vec3:
     m = a + (b - a) * t
     n = wp.length(m)
