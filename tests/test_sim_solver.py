@@ -484,6 +484,38 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
     assert {"solve_strands", "integrate"} <= set(kernels) and all(ms >= 0.0 for ms in kernels.values())
 
 
+def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
+    import sys
+
+    from hairbot.robot.model import REPO_ROOT
+    from hairbot.sim.demo import demo_hair, demo_stroke
+    from hairbot.sim.rollout import tool_pose_at
+
+    sys.path.insert(0, str(REPO_ROOT / "tools"))
+    from contact_spread import spread
+
+    demo = demo_hair("cpu-small", strands=80, vertices=16)
+    hair = demo.positions
+    solver = HairSolver(hair, scheduled(), twist_gap=demo.twist_gap, device="cpu")
+    stroke = demo_stroke(solver.head)
+    rows = spread(solver, stroke, steps=100, every=50)
+    assert [r["step"] for r in rows] == [50, 100]
+    last = rows[-1]
+    # Brute force: every rest vertex against the comb's centre line segment at each step's pose so far.
+    points = hair.reshape(-1, 3).astype(np.float64)
+    to_line = np.full(len(points), np.inf)
+    for k in range(101):
+        tip, axis, _ = tool_pose_at(stroke, k * solver.config.dt)
+        t = np.clip((points - tip) @ axis, 0.0, solver.config.tool_length)
+        to_line = np.minimum(to_line, np.linalg.norm(points - tip - t[:, None] * axis, axis=1))
+    to_path = to_line.reshape(hair.shape[:2]).min(axis=1)
+    moved = checks.strand_displacement(solver.positions()[0], hair) > 0.002
+    assert last["moved"] == moved.sum() > 0
+    assert last["moved_far"] == (moved & (to_path > 0.05)).sum()
+    assert last["near"] == (to_path < 0.01).sum() > 0
+    assert last["gravity_strands"] == solver.gravity_flags()[0].sum()
+
+
 def test_contact_workload_counts_match_brute_force_pairs():
     import sys
 

@@ -1,0 +1,100 @@
+"""How far the comb's push spreads through the hair along the demo stroke: the strands it moved, and how many
+of those lie far from the comb's path (what the dataset's `nonlocal_change` filter counts as a cascade).
+
+    python tools/contact_spread.py --preset cpu-small --steps 120 --every 20
+    python tools/contact_spread.py --preset paper --steps 70 --sim '{"gravity_mode": "off"}' --json out/spread.json
+
+Every `--every` steps it prints: strands moved farther than `--moved-m` from rest; of them, those whose every
+rest vertex lies farther than `--far-m` from the comb's centre line so far (the stroke from its start to this
+step); strands with a rest vertex within 1 cm of that path; particles whose last substep moved them; strands
+with gravity on; strands asleep. `--sim` overrides SimConfig fields (a JSON object), to compare contact and
+gravity settings on the same stroke (BENCHMARKS.md, "What spreads the comb's push").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hairbot.data.store import write_json
+from hairbot.sim import HairSolver, SimConfig, checks
+from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
+from hairbot.sim.rollout import tool_pose_at
+from hairbot.state.motion import distance_to_tool_path
+from hairbot.stroke import Stroke
+
+NEAR_M = 0.01
+"""A strand is near the comb's path when a rest vertex lies within this of it, m."""
+
+
+def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: float = 0.002,
+           far_m: float = 0.05) -> list[dict]:
+    """Run the first world along `stroke` for `steps` steps; a row of counts every `every` steps."""
+    dt = solver.config.dt
+    rest = solver.rest_positions()[0]  # [S, N, 3], head frame
+    points = rest.reshape(-1, 3)
+    tip, axis, _ = tool_pose_at(stroke, 0.0)
+    solver.set_tool(tip, axis, teleport=True)
+    tips, axes = [tip], [axis]
+    rows = []
+    for k in range(1, steps + 1):
+        tip, axis, _ = tool_pose_at(stroke, k * dt)
+        solver.set_tool(tip, axis)
+        solver.step()
+        tips.append(tip)
+        axes.append(axis)
+        if k % every:
+            continue
+        so_far = Stroke(tips=np.array(tips), axes=np.array(axes), duration_s=k * dt)
+        to_path = distance_to_tool_path(points, so_far, num_poses=len(tips), tool_length_m=solver.config.tool_length)
+        to_path = to_path.reshape(rest.shape[:2]).min(axis=1)  # [S]: the strand's nearest rest vertex
+        moved = checks.strand_displacement(solver.positions()[0], rest) > moved_m
+        x, x_start = solver.x.numpy(), solver.x_start.numpy()
+        state = solver.get_state()
+        rows.append({
+            "step": k,
+            "moved": int(moved.sum()),
+            "moved_far": int((moved & (to_path > far_m)).sum()),
+            "near": int((to_path < NEAR_M).sum()),
+            "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > 1e-6).sum()),  # kernels.MOVING_M
+            "gravity_strands": int(state.gravity_on[0].sum()),
+            "resting_strands": int(state.resting[0].sum()),
+        })
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_demo_hair_arguments(parser)
+    parser.add_argument("--steps", type=int, default=120)
+    parser.add_argument("--every", type=int, default=10)
+    parser.add_argument("--moved-m", type=float, default=0.002, help="a strand moved when a vertex moved this far")
+    parser.add_argument("--far-m", type=float, default=0.05, help="far: every vertex this far from the path")
+    parser.add_argument("--sim", type=json.loads, default={}, help='SimConfig overrides, e.g. \'{"hair_friction": 0}\'')
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    if args.steps < 1 or args.every < 1:
+        parser.error("--steps and --every must be >= 1")
+    try:
+        cfg = SimConfig.preset(args.preset).replace(**args.sim)
+    except TypeError as exc:
+        parser.error(f"--sim: {exc}")
+    hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
+    solver = HairSolver(hair.positions, cfg, twist_gap=hair.twist_gap, device=args.device)
+    strands = solver.num_strands
+    rows = spread(solver, demo_stroke(solver.head), args.steps, args.every, args.moved_m, args.far_m)
+    for r in rows:
+        print(f"step {r['step']:4d}: {r['moved']:5d} of {strands} strands moved > {args.moved_m * 1e3:g} mm, "
+              f"{r['moved_far']:5d} of them > {args.far_m * 1e2:g} cm from the comb's path; {r['near']:5d} "
+              f"strands within {NEAR_M * 1e2:g} cm of it; {r['moving_particles']} particles moving, "
+              f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep", flush=True)
+    if args.json:
+        write_json(args.json, {"preset": args.preset, "style": args.style, "device": args.device, "sim": args.sim,
+                               "strands": strands, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
