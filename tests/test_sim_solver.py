@@ -498,14 +498,17 @@ def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
     hair = demo.positions
     solver = HairSolver(hair, scheduled(), twist_gap=demo.twist_gap, device="cpu")
     stroke = demo_stroke(solver.head)
-    rows = spread(solver, stroke, steps=100, every=50)
-    assert [r["step"] for r in rows] == [50, 100]
+    steps = int(stroke.duration_s / solver.config.dt) + 20  # on past the stroke's end: the comb leaves
+    rows = spread(solver, stroke, steps=steps, every=steps // 2)
+    assert [r["step"] for r in rows] == [steps // 2, steps // 2 * 2]
     last = rows[-1]
     # Brute force: every rest vertex against the comb's centre line segment at each step's pose so far.
     points = hair.reshape(-1, 3).astype(np.float64)
     to_line = np.full(len(points), np.inf)
-    for k in range(101):
-        tip, axis, _ = tool_pose_at(stroke, k * solver.config.dt)
+    for k in range(steps + 1):
+        tip, axis, active = tool_pose_at(stroke, k * solver.config.dt)
+        if not active:
+            break
         t = np.clip((points - tip) @ axis, 0.0, solver.config.tool_length)
         to_line = np.minimum(to_line, np.linalg.norm(points - tip - t[:, None] * axis, axis=1))
     to_path = to_line.reshape(hair.shape[:2]).min(axis=1)

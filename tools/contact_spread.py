@@ -23,7 +23,7 @@ from hairbot.data.store import write_json
 from hairbot.sim import HairSolver, SimConfig, checks
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
-from hairbot.state.motion import distance_to_tool_path
+from hairbot.state.motion import distance_to_tool_poses
 from hairbot.stroke import Stroke
 
 NEAR_M = 0.01
@@ -41,15 +41,15 @@ def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: 
     tips, axes = [tip], [axis]
     rows = []
     for k in range(1, steps + 1):
-        tip, axis, _ = tool_pose_at(stroke, k * dt)
-        solver.set_tool(tip, axis)
+        tip, axis, active = tool_pose_at(stroke, k * dt)
+        solver.set_tool(tip, axis, active=active)
         solver.step()
-        tips.append(tip)
-        axes.append(axis)
+        if active:  # after the stroke the comb is parked far away: not part of its path
+            tips.append(tip)
+            axes.append(axis)
         if k % every:
             continue
-        so_far = Stroke(tips=np.array(tips), axes=np.array(axes), duration_s=k * dt)
-        to_path = distance_to_tool_path(points, so_far, num_poses=len(tips), tool_length_m=solver.config.tool_length)
+        to_path = distance_to_tool_poses(points, np.array(tips), np.array(axes), solver.config.tool_length)
         to_path = to_path.reshape(rest.shape[:2]).min(axis=1)  # [S]: the strand's nearest rest vertex
         moved = checks.strand_displacement(solver.positions()[0], rest) > moved_m
         x, x_start = solver.x.numpy(), solver.x_start.numpy()

@@ -159,10 +159,17 @@ def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 6
 
     Expanded into matrix products over (point, pose) pairs, |p - a - t s|^2 = |p|^2 - 2 p.a + |a|^2
     - 2 t (p - a).s + t^2 |s|^2: the dataset filters ask this of ~10^5 strand vertices per transition."""
+    tips, axes = key_poses(stroke, num_poses)
+    return distance_to_tool_poses(points, tips, axes, tool_length_m, device)
+
+
+def distance_to_tool_poses(points: np.ndarray, tips: np.ndarray, axes: np.ndarray,
+                           tool_length_m: float = TOOL_LENGTH_M, device: str | torch.device = "cpu") -> np.ndarray:
+    """Distance from points [P, 3] to the nearest of the tool's centre line segments at the poses (tips [K, 3],
+    unit axes [K, 3]), m -> [P] (float64; see `distance_to_tool_path`)."""
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[-1] != 3:
         raise ConfigError(f"distance_to_tool_path: expected points [P, 3], received shape {p.shape}")
-    tips, axes = key_poses(stroke, num_poses)
     as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float64, device=device)  # noqa: E731
     tip, seg, q = as_tensor(tips), as_tensor(axes * tool_length_m), as_tensor(p)  # [K, 3], [K, 3], [P, 3]
     tip_seg, tip_tip, seg_seg = (tip * seg).sum(1), (tip * tip).sum(1), (seg * seg).sum(1)
