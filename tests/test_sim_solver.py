@@ -375,7 +375,7 @@ def brute_force_corrections(scene: dict) -> tuple[np.ndarray, np.ndarray]:
     x, xs, w = (scene[k].astype(np.float64) for k in ("x", "x_start", "inv_mass"))
     n, reach, mu = len(x), 2.0 * scene["radius"], scene["friction"]
     strand, world = np.arange(n) // scene["vertices"], np.arange(n) // scene["per_world"]
-    moving = np.linalg.norm(scene["x"] - scene["x_start"], axis=1) > 1e-6  # kernels.MOVING_M
+    moving = np.linalg.norm(scene["x"] - scene["x_start"], axis=1) > 1e-6  # contacts.MOVING_M
     delta, count = np.zeros((n, 3)), np.zeros(n)
     for p in np.flatnonzero(moving & (w > 0)):
         d = x[p] - x

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.data.store import write_json
-from hairbot.sim import HairSolver, SimConfig, checks
+from hairbot.sim import HairSolver, SimConfig, checks, contacts
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 from hairbot.state.motion import distance_to_tool_poses
@@ -59,7 +59,7 @@ def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: 
             "moved": int(moved.sum()),
             "moved_far": int((moved & (to_path > far_m)).sum()),
             "near": int((to_path < NEAR_M).sum()),
-            "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > 1e-6).sum()),  # kernels.MOVING_M
+            "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > contacts.MOVING_M).sum()),
             "gravity_strands": int(state.gravity_on[0].sum()),
             "resting_strands": int(state.resting[0].sum()),
         })

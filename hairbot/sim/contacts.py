@@ -17,7 +17,11 @@ import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
-from hairbot.sim.kernels import EPS, MOVING_M, SLACK_ROUNDING, is_finite3
+from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3
+
+MOVING_M = wp.constant(1.0e-6)
+"""A particle whose prediction left its substep start by more than this counts as moving (~0.5 mm/s): only
+moving particles look for contact partners."""
 
 FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 """Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a

@@ -49,10 +49,6 @@ def is_finite3(v: wp.vec3) -> bool:
     return wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
 
 
-MOVING_M = wp.constant(1.0e-6)
-"""A particle whose prediction left its substep start by more than this counts as moving (~0.5 mm/s)."""
-
-
 @wp.func
 def lerp_axis(a: wp.vec3, b: wp.vec3, t: float) -> wp.vec3:
     m = a + (b - a) * t

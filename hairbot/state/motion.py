@@ -169,7 +169,7 @@ def distance_to_tool_poses(points: np.ndarray, tips: np.ndarray, axes: np.ndarra
     unit axes [K, 3]), m -> [P] (float64; see `distance_to_tool_path`)."""
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[-1] != 3:
-        raise ConfigError(f"distance_to_tool_path: expected points [P, 3], received shape {p.shape}")
+        raise ConfigError(f"distance to the tool: expected points [P, 3], received shape {p.shape}")
     as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float64, device=device)  # noqa: E731
     tip, seg, q = as_tensor(tips), as_tensor(axes * tool_length_m), as_tensor(p)  # [K, 3], [K, 3], [P, 3]
     tip_seg, tip_tip, seg_seg = (tip * seg).sum(1), (tip * tip).sum(1), (seg * seg).sum(1)
