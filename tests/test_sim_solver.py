@@ -351,8 +351,8 @@ def dense_contact_scene(worlds: int = 1) -> dict:
             "per_world": n, "worlds": worlds}
 
 
-def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1
-                             ) -> tuple[np.ndarray, np.ndarray]:
+def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1,
+                             stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
     import warp as wp
 
@@ -361,27 +361,31 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
     x, inv_mass = arr(scene["x"]), arr(scene["inv_mass"], float)
     grid = contacts.ContactGrid(scene["worlds"], scene["strands"], scene["vertices"], scene["radius"],
-                                wp.get_device(device), cells_per_reach)
+                                wp.get_device(device), cells_per_reach,
+                                np.full(scene["worlds"] * scene["strands"], stride, np.int32))
     grid.build(x, arr(scene["x_start"]), inv_mass)
     n = len(scene["x"])
     delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
-    wp.launch(contacts.inter_strand_contacts, (n, threads), device=device,
+    wp.launch(contacts.inter_strand_contacts, (grid.count, threads), device=device,
               inputs=[grid.sorted, delta, count, scene["radius"], scene["friction"], threads])
     return delta.numpy(), count.numpy()
 
 
-def brute_force_corrections(scene: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The contact pass's rule over all pairs, in float64 (see `inter_strand_contacts`)."""
+def brute_force_corrections(scene: dict, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The contact pass's rule over all pairs of contact particles (every stride-th vertex back from each tip,
+    standing for stride vertices: inverse mass over stride), in float64 (see `inter_strand_contacts`)."""
     x, xs, w = (scene[k].astype(np.float64) for k in ("x", "x_start", "inv_mass"))
+    w = w / stride
     n, reach, mu = len(x), 2.0 * scene["radius"], scene["friction"]
     strand, world = np.arange(n) // scene["vertices"], np.arange(n) // scene["per_world"]
+    member = (scene["vertices"] - 1 - np.arange(n) % scene["vertices"]) % stride == 0
     moving = np.linalg.norm(scene["x"] - scene["x_start"], axis=1) > 1e-6  # contacts.MOVING_M
     delta, count = np.zeros((n, 3)), np.zeros(n)
-    for p in np.flatnonzero(moving & (w > 0)):
+    for p in np.flatnonzero(moving & (w > 0) & member):
         d = x[p] - x
         dist = np.linalg.norm(d, axis=1)
         target = np.minimum(reach, np.linalg.norm(xs[p] - xs, axis=1))
-        js = np.flatnonzero((strand != strand[p]) & (world == world[p]) & (dist >= 1e-9) & (dist < target))
+        js = np.flatnonzero(member & (strand != strand[p]) & (world == world[p]) & (dist >= 1e-9) & (dist < target))
         nrm = d[js] / dist[js, None]
         pen = target[js] - dist[js]
         rel = (x[p] - xs[p]) - (x[js] - xs[js])
@@ -411,6 +415,105 @@ def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
         same = c == c_ref
         assert same.mean() > 0.999, (~same).sum()  # float32 against float64 right at a contact distance
         np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
+    # Contact particles every third vertex back from each tip (`contact_strides`): 0, 3, 6, 9 of 10.
+    d_ref, c_ref = brute_force_corrections(scene, stride=3)
+    members = np.arange(len(c_ref)) % scene["vertices"] % 3 == 0
+    assert c_ref[members].sum() > 3 * members.sum() and not c_ref[~members].any()
+    d, c = inter_strand_corrections(scene, "cpu", 1, 2, stride=3)
+    same = c == c_ref
+    assert same.mean() > 0.999, (~same).sum()
+    np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
+
+
+def test_contact_particles_are_strided_back_from_each_tip_within_the_spacing():
+    from hairbot.sim import contacts
+
+    rng = np.random.default_rng(3)
+    worlds, strands, vertices, radius, spacing = 2, 30, 25, 0.005, 0.85
+    lengths = rng.uniform(0.01, 0.3, (worlds, strands))  # 0.4 mm .. 12.5 mm between vertices
+    direction = rng.normal(size=(worlds, strands, 1, 3))
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    rest = direction * np.linspace(0.0, 1.0, vertices)[:, None] * lengths[..., None, None]
+    strides = contacts.contact_strides(rest, radius, spacing)
+    seg = lengths.reshape(-1) / (vertices - 1)
+    assert np.all((strides * seg <= spacing * 2 * radius) | (strides == 1))  # within the spacing ...
+    assert np.all(((strides + 1) * seg > spacing * 2 * radius) | (strides == vertices - 1))  # ... the largest
+    assert strides.min() == 1 and strides.max() > 10
+    members = contacts.strided_members(strides, vertices)
+    g, v = np.divmod(members, vertices)
+    for strand in range(worlds * strands):
+        own = v[g == strand]
+        assert own[-1] == vertices - 1 and own[0] < strides[strand]  # the tip, and none left out at the root
+        assert np.all(np.diff(own) == strides[strand])
+    np.testing.assert_array_equal(contacts.contact_strides(rest, radius, 0.0), 1)
+
+
+def test_contact_corrections_move_the_vertices_between_contact_particles_by_their_hat_weights():
+    import warp as wp
+
+    from hairbot.sim import contacts
+
+    strands, vertices = 3, 11
+    strides = np.array([1, 3, 4], np.int32)  # contact particles 0..10 / 1, 4, 7, 10 / 2, 6, 10
+    rng = np.random.default_rng(4)
+    delta = rng.normal(size=(strands * vertices, 3)).astype(np.float32)
+    count = rng.integers(0, 3, strands * vertices).astype(np.float32)
+    members = contacts.strided_members(strides, vertices)
+    count[np.setdiff1d(np.arange(len(count)), members)] = 0.0
+    inv_mass = np.ones(strands * vertices, np.float32)
+    inv_mass[::vertices] = 0.0  # roots stay
+    x = rng.normal(size=(strands * vertices, 3)).astype(np.float32)
+    arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device="cpu")  # noqa: E731
+    out, awake = arr(x), wp.zeros(strands, dtype=int, device="cpu")
+    wp.launch(contacts.apply_contact_deltas, len(x), device="cpu",
+              inputs=[out, arr(inv_mass, float), arr(delta), arr(count, float), 0.5, arr(strides, int), awake,
+                      vertices])
+    averaged = np.where(count[:, None] > 0, delta * 0.5 / np.maximum(count, 1)[:, None], 0.0)
+    expected = x.copy()
+    for g, m in enumerate(strides):
+        own = [c for c in range(vertices) if (vertices - 1 - c) % m == 0]
+        for v in range(1, vertices):
+            weight = np.array([max(0.0, 1.0 - abs(v - c) / m) for c in own])
+            expected[g * vertices + v] += weight @ averaged[g * vertices + np.array(own)]
+    np.testing.assert_allclose(out.numpy(), expected, atol=1e-6)
+    np.testing.assert_array_equal(awake.numpy(), [1, 1, 1])
+
+
+def test_a_strand_swung_into_another_meets_it_as_when_every_particle_takes_part():
+    """Two strands of vertices 1 mm apart (paper-sized 5 mm particles), one swung into the other at 0.2 m/s:
+    with contact particles every 8th vertex (`contact_spacing` 0.85) the strands come as close and the struck
+    one moves as far as with every vertex in contact (a contact particle's correction moves the vertices it
+    stands for; applied to it alone, the strand's constraints pulled it back and the strands met at 3.4 mm)."""
+    hair = spiky_hair(strands=40, vertices=60, length=0.06)
+    roots = hair[:, 0]
+    dist = np.linalg.norm(roots[:, None] - roots[None], axis=-1) + np.eye(len(hair))
+    dist[dist < 0.012] = 1.0  # two strands that start clear of each other (> 2 r)
+    a, b = np.unravel_index(np.argmin(dist), dist.shape)
+    pair = hair[[a, b]]
+    closest, moved = {}, {}
+    for spacing in (0.0, 0.85):
+        solver = HairSolver(pair, scheduled(gravity_mode="off", particle_radius=0.005, contact_spacing=spacing),
+                            device="cpu")
+        assert solver.contact_grid.strides.numpy().tolist() == ([1, 1] if spacing == 0 else [8, 8])
+        state = solver.get_state()
+        push = np.zeros_like(state.velocities)
+        push[0, 0, 2:] = (pair[1, 2:] - pair[0, 2:]) / dist[a, b] * 0.2
+        solver.set_state(dataclasses.replace(state, velocities=push))
+        closest[spacing] = np.inf
+        for _ in range(40):
+            x = run(solver, 1)[0]
+            closest[spacing] = min(closest[spacing], polyline_distance(x[0, 2:], x[1, 2:]))
+        moved[spacing] = np.abs(x[1] - pair[1]).max()
+    assert 0.0085 < closest[0.0] < 0.0100 and moved[0.0] > 0.02  # they touched, and the struck strand swung
+    assert closest[0.85] == pytest.approx(closest[0.0], abs=5e-4), closest
+    assert moved[0.85] == pytest.approx(moved[0.0], rel=0.1), moved
+
+
+def polyline_distance(p: np.ndarray, q: np.ndarray) -> float:
+    """Least distance between two polylines (segment pairs sampled finely: exact to ~0.01 mm here)."""
+    t = np.linspace(0.0, 1.0, 21)[:, None]
+    dense = lambda c: (c[:-1, None] * (1 - t) + c[1:, None] * t).reshape(-1, 3)  # noqa: E731
+    return float(np.linalg.norm(dense(p)[:, None] - dense(q)[None], axis=-1).min())
 
 
 @pytest.mark.cuda

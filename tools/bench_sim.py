@@ -33,8 +33,10 @@ three multipliers written+read; contact record written+read. (The contact grid's
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
-                cells: int | None, threads: int | None) -> HairSolver:
+                cells: int | None, threads: int | None, spacing: float | None) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
+    if spacing is not None:
+        cfg = cfg.replace(contact_spacing=spacing)
     if args.no_contacts:
         cfg = cfg.replace(inter_strand_contacts=False)
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
@@ -123,17 +125,20 @@ def main() -> None:
                              "default: the solver's choice)")
     parser.add_argument("--contact-threads", type=int, nargs="+", default=[None],
                         help="threads per particle in the contact pass to compare (HairSolver.contact_threads)")
+    parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
+                        help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
+                             "the preset's)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on", cells, threads) for w in args.worlds
+    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing) for w in args.worlds
                for lanes in (args.lanes if device.is_cuda else [None]) for sleep in args.sleep
                for cells in args.contact_cells for threads in args.contact_threads
-               for g in ([True, False] if device.is_cuda else [False])]
-    for worlds, use_graph, lanes, sleep, cells, threads in configs:
-        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads)
+               for spacing in args.contact_spacing for g in ([True, False] if device.is_cuda else [False])]
+    for worlds, use_graph, lanes, sleep, cells, threads, spacing in configs:
+        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing)
         sec, contact_step = timed_steps(solver, args.steps)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
@@ -144,6 +149,8 @@ def main() -> None:
             "sleep_at_rest": sleep,
             "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
             "contact_threads": solver.contact_threads,
+            "contact_spacing": cfg.contact_spacing,
+            "contact_particles": solver.contact_grid.count if solver.contact_grid else 0,
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
             "comb_in_hair_from_step": contact_step,
@@ -159,7 +166,7 @@ def main() -> None:
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
-            f"threads={solver.contact_threads} "
+            f"threads={solver.contact_threads} spacing={cfg.contact_spacing:g} ({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}: "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "

@@ -65,14 +65,15 @@ def workload(solver: HairSolver, cells_per_reach: int = 1) -> dict:
     predicted = x + free * (solver.v.numpy() * cfg.damping + gravity * (h * gravity_on)) * h  # as integrate()
     xs = wp.array(x, dtype=wp.vec3, device=dev)
     xp = wp.array(predicted, dtype=wp.vec3, device=dev)
+    strides = solver.contact_grid.strides.numpy() if solver.contact_grid is not None else None
     grid = contacts.ContactGrid(solver.num_worlds, solver.num_strands, solver.num_vertices, cfg.particle_radius, dev,
-                                cells_per_reach)
+                                cells_per_reach, strides)
     grid.build(xp, xs, solver.inv_mass)
     out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
-    wp.launch(count_contacts, len(x), inputs=[grid.sorted, cfg.particle_radius, out], device=dev)
+    wp.launch(count_contacts, grid.count, inputs=[grid.sorted, cfg.particle_radius, out], device=dev)
     counts = out.numpy()
     moving = counts[:, 0] > 0
-    stats = {"particles": len(x), "moving": int(moving.sum()),
+    stats = {"particles": len(x), "in_contact": grid.count, "moving": int(moving.sum()),
              "gravity_strands": int(solver.gravity_on.numpy().sum()),
              "resting_strands": int(solver.resting.numpy().sum())}
     for k, name in enumerate(("candidates", "within_2r", "contacts")):

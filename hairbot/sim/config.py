@@ -65,6 +65,13 @@ class SimConfig:
     the scalp) slips past the comb instead of stretching (ours: the real comb has a compliant tip; hair is not torn by it)."""
     inter_strand_contacts: bool = True
     """Particle-particle contacts between strands through a grid of particles sorted by cell (sim/contacts.py)."""
+    contact_spacing: float = 0.85
+    """Largest rest arc between the particles of a strand that take part in inter-strand contacts, in contact
+    distances 2 r (ours; `hairbot.sim.contacts.contact_strides`; 0: every particle). Each contact particle
+    stands for the vertices around it. Two strands whose contact particles are s apart may meet between them
+    as close as sqrt(1 - s^2 / 2) x 2 r: 0.8 x 2 r at 0.85 (0.97 x 2 r with every 3.7 mm vertex of the paper's
+    long hair). The paper's 1 cm particles on vertices 0.6-4 mm apart overlap 2-16 fold along a strand, and
+    the contact work grows with the square of the particles in it."""
     tool_radius: float = TOOL_RADIUS_M
     tool_length: float = TOOL_LENGTH_M
     gravity_mode: GravityMode = "scheduled"
@@ -108,6 +115,7 @@ class SimConfig:
         need(0.0 < self.relaxation <= 2.0, "relaxation", "in (0, 2]")
         need(self.twist_gap >= 2, "twist_gap", ">= 2")
         need(self.rest_speed >= 0, "rest_speed", ">= 0")
+        need(self.contact_spacing >= 0, "contact_spacing", ">= 0")
         for f in ("head_friction", "tool_friction", "hair_friction"):
             need(getattr(self, f) >= 0, f, ">= 0")
         need(self.tool_radius > 0 and self.tool_length > 0, "tool_radius", "tool radius and length > 0")

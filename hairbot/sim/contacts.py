@@ -7,6 +7,12 @@ side in memory: a query reads them in a run instead of following indices into th
 whose loads scatter over the whole state (a hash grid's way; on an H100 this took the paper-scale step from
 42 to 158 steps/s, BENCHMARKS.md). The pass (`inter_strand_contacts`) walks the particles in cell order too,
 so neighbouring threads read the same cells, and a row of cells along x is one run.
+
+Not every particle takes part: a strand's contact particles are every m-th vertex back from its tip, m
+from `SimConfig.contact_spacing` (`contact_strides`), and each stands for the m vertices around it (its
+inverse mass over m in a pair's split; its correction moves its neighbours by hat weights,
+`apply_contact_deltas`). The paper's 1 cm particles overlap 2-16 fold along a strand, and the pass's work
+grows with the square of the particles in it.
 """
 
 from __future__ import annotations
@@ -80,15 +86,17 @@ def cell_slot(cell: wp.vec3i, world: int, dim: int) -> int:
 @wp.kernel
 def cell_keys(
     x: wp.array(dtype=wp.vec3),
+    members: wp.array(dtype=int),
     cell_width: float,
     dim: int,
     particles_per_world: int,
     keys: wp.array(dtype=int),
     order: wp.array(dtype=int),
 ):
-    p = wp.tid()
-    keys[p] = cell_slot(cell_of(finite_or_far_away(x[p]), cell_width), p // particles_per_world, dim)
-    order[p] = p
+    q = wp.tid()
+    p = members[q]
+    keys[q] = cell_slot(cell_of(finite_or_far_away(x[p]), cell_width), p // particles_per_world, dim)
+    order[q] = p
 
 
 @wp.kernel
@@ -97,11 +105,14 @@ def gather_sorted(
     x: wp.array(dtype=wp.vec3),
     x_start: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
+    strides: wp.array(dtype=int),
     count: int,
     num_vertices: int,
     out: SortedParticles,
 ):
-    """Copy each particle into its sorted slot and mark where each occupied cell's run starts and ends."""
+    """Copy each contact particle into its sorted slot and mark where each occupied cell's run starts and
+    ends. A contact particle stands for the m vertices of its strand's stride: its inverse mass is its own
+    over m."""
     i = wp.tid()
     key = keys[i]
     if i == 0 or keys[i - 1] != key:
@@ -111,10 +122,11 @@ def gather_sorted(
     p = out.order[i]
     xp = finite_or_far_away(x[p])
     moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
-    out.tag[i] = 2 * (p // num_vertices) + int(moving)
+    g = p // num_vertices
+    out.tag[i] = 2 * g + int(moving)
     out.x[i] = xp
     out.x_start[i] = x_start[p]
-    out.inv_mass[i] = inv_mass[p]
+    out.inv_mass[i] = inv_mass[p] / float(strides[g])
 
 
 def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
@@ -124,6 +136,36 @@ def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
     67 MB n^3."""
     per_axis = (4.0 * particles_per_world) ** (1.0 / 3.0) * cells_per_reach
     return int(min(64 * cells_per_reach, max(16, 2 ** math.ceil(math.log2(per_axis)))))
+
+
+def contact_strides(rest_positions: np.ndarray, radius: float, spacing: float) -> np.ndarray:
+    """Per strand of all worlds [W * S]: m, the stride of its contact particles (every m-th vertex counted
+    back from the tip: `strided_members`).
+
+    rest_positions [W, S, N, 3]. m is the largest stride whose rest arc between contact particles stays within
+    `spacing` x 2 r, at least 1 (every vertex); spacing 0 keeps every particle. The paper's 1 cm particles
+    on vertices 0.6-4 mm apart overlap 2-16 fold along a strand: each one found the partners its neighbours
+    along the strand found too, and the work grows with the square of the particles in contact.
+    """
+    rest = np.asarray(rest_positions, dtype=np.float64)
+    W, S, N = rest.shape[:3]
+    if N < 2 or spacing == 0.0:
+        return np.ones(W * S, dtype=np.int32)
+    seg = np.linalg.norm(np.diff(rest, axis=2), axis=-1).reshape(W * S, N - 1)
+    longest = np.where(np.isfinite(seg), seg, np.inf).max(axis=1)
+    stride = np.floor(spacing * 2.0 * radius / np.maximum(longest, 1e-12))
+    return np.clip(stride, 1, N - 1).astype(np.int32)
+
+
+def strided_members(strides: np.ndarray, num_vertices: int) -> np.ndarray:
+    """Global indices (ascending) of the contact particles: vertex v of strand g when (N - 1 - v) % m_g == 0."""
+    N = num_vertices
+    m = np.asarray(strides, dtype=np.int64)
+    per_strand = (N - 1) // m + 1
+    first = np.cumsum(per_strand) - per_strand  # each strand's first member in the list
+    k = np.arange(per_strand.sum()) - np.repeat(first, per_strand)  # 0 at the member nearest the root
+    g = np.repeat(np.arange(len(m)), per_strand)
+    return (g * N + N - 1 - (np.repeat(per_strand, per_strand) - 1 - k) * np.repeat(m, per_strand)).astype(np.int32)
 
 
 DENSE_PARTICLES_PER_CELL = 8.0
@@ -147,21 +189,27 @@ class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
     def __init__(self, num_worlds: int, num_strands: int, num_vertices: int, radius: float,
-                 device: wp.context.Device, cells_per_reach: int = 1):
+                 device: wp.context.Device, cells_per_reach: int = 1, strides: np.ndarray | None = None):
+        """strides: per strand of all worlds, the stride of its contact particles (`contact_strides`); None:
+        every particle takes part."""
         if cells_per_reach not in (1, 2, 3):
             raise ConfigError(f"cells_per_reach: expected 1, 2 or 3, received {cells_per_reach}")
         particles_per_world = num_strands * num_vertices
-        self.count = num_worlds * particles_per_world
+        if strides is None:
+            strides = np.ones(num_worlds * num_strands, dtype=np.int32)
+        self.count = int(((num_vertices - 1) // np.asarray(strides, dtype=np.int64) + 1).sum())
         self.num_vertices = num_vertices
         self.device = device
         self.rows = (2 * cells_per_reach + 1) ** 2
         """Rows of cells along x around a particle's: the most threads the contact pass can use per particle."""
-        dim = slots_per_axis(particles_per_world, cells_per_reach)
+        dim = slots_per_axis(max(1, self.count // num_worlds), cells_per_reach)
         slots = num_worlds * dim**3
         if slots >= 2**31:
             raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
                               f"int32 sort keys; run at most {(2**31 - 1) // dim**3} worlds per solver")
         self.key_bits = max(1, (slots - 1).bit_length())
+        self.members = wp.array(strided_members(strides, num_vertices), dtype=int, device=device)
+        self.strides = wp.array(np.asarray(strides, dtype=np.int32), dtype=int, device=device)
         # The radix sort works in place on arrays twice the sorted length.
         self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
         self.sorted = SortedParticles()
@@ -180,12 +228,12 @@ class ContactGrid:
     def build(self, x: wp.array, x_start: wp.array, inv_mass: wp.array) -> None:
         s, n = self.sorted, self.count
         wp.launch(cell_keys, n, device=self.device,
-                  inputs=[x, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order])
+                  inputs=[x, self.members, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order])
         wp.utils.radix_sort_pairs(self.keys, s.order, n, end_bit=self.key_bits)
         s.start.zero_()  # an empty cell reads [0, 0)
         s.end.zero_()
         wp.launch(gather_sorted, n, device=self.device,
-                  inputs=[self.keys, x, x_start, inv_mass, n, self.num_vertices, s])
+                  inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s])
 
 
 @wp.func
@@ -305,20 +353,43 @@ def inter_strand_contacts(
         wp.atomic_add(count, p, acc[3])
 
 
+@wp.func
+def averaged_delta(delta: wp.array(dtype=wp.vec3), count: wp.array(dtype=float), p: int, relax: float) -> wp.vec3:
+    c = count[p]
+    if c > 0.0:
+        return delta[p] * (relax / c)
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
 @wp.kernel
 def apply_contact_deltas(
     x: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
     delta: wp.array(dtype=wp.vec3),
     count: wp.array(dtype=float),
     relax: float,
+    strides: wp.array(dtype=int),
     awake: wp.array(dtype=int),
     num_vertices: int,
 ):
-    """Move each particle by its averaged inter-strand correction; a strand so moved is awake."""
+    """Move each free particle by the averaged inter-strand corrections of the contact particles on either
+    side of it, weighted by the hat functions of its strand's stride (at stride 1 its own): a contact
+    particle's correction moves the vertices it stands for, as all of them would have been moved. A strand
+    so moved is awake. The caller zeroes `delta` and `count` after (each thread reads its neighbours')."""
     p = wp.tid()
-    c = count[p]
-    if c > 0.0:
-        x[p] = x[p] + delta[p] * (relax / c)
-        awake[p // num_vertices] = 1
-    delta[p] = wp.vec3(0.0, 0.0, 0.0)
-    count[p] = 0.0
+    if inv_mass[p] == 0.0:
+        return
+    g = p // num_vertices
+    v = p - g * num_vertices
+    m = strides[g]
+    hi = num_vertices - 1 - ((num_vertices - 1 - v) // m) * m  # the first contact particle at or past v
+    t = float(hi - v) / float(m)  # the lower one's weight
+    base = g * num_vertices
+    d = averaged_delta(delta, count, base + hi, relax) * (1.0 - t)
+    touched = count[base + hi] > 0.0
+    if t > 0.0 and hi - m >= 0:
+        d = d + averaged_delta(delta, count, base + hi - m, relax) * t
+        touched = touched or count[base + hi - m] > 0.0
+    if touched:
+        x[p] = x[p] + d
+        awake[g] = 1

@@ -235,8 +235,11 @@ class HairSolver:
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
-            cells = contact_cells_per_reach or contacts.cells_per_reach(rest[0], cfg.particle_radius)
-            self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells)
+            strides = contacts.contact_strides(rest, cfg.particle_radius, cfg.contact_spacing)
+            members = contacts.strided_members(strides[:S], N)  # the first world's
+            cells = contact_cells_per_reach or contacts.cells_per_reach(rest.reshape(-1, 3)[members],
+                                                                        cfg.particle_radius)
+            self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells, strides)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
         # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
@@ -341,11 +344,14 @@ class HairSolver:
                    self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake, N, S)
             if self.contact_grid is not None:
                 self.contact_grid.build(self.x, self.x_start, self.inv_mass)
-                launch(contacts.inter_strand_contacts, (P, self.contact_threads), self.contact_grid.sorted,
+                launch(contacts.inter_strand_contacts, (self.contact_grid.count, self.contact_threads),
+                       self.contact_grid.sorted,
                        self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction,
                        self.contact_threads)
-                launch(contacts.apply_contact_deltas, P, self.x, self.contact_delta, self.contact_count,
-                       cfg.relaxation, self.awake, N)
+                launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, self.contact_delta,
+                       self.contact_count, cfg.relaxation, self.contact_grid.strides, self.awake, N)
+                self.contact_delta.zero_()
+                self.contact_count.zero_()
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
                               self.rest_twist, self.twist_gap, self.gravity_on, self.head_collider,
