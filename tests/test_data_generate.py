@@ -283,13 +283,15 @@ def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_pa
     out, figures = tmp_path / "data", tmp_path / "bench.json"
     command = [sys.executable, str(REPO_ROOT / "tools" / "bench_datagen.py"), "--strands", "60", "--vertices", "16",
                "--worlds", "2", "--motions", "2", "--kinematic-only", "--styles", "long_straight_middle,pixie",
-               "--out", str(out), "--json", str(figures)]
+               "--sim", '{"gravity_threshold": 0.007}', "--out", str(out), "--json", str(figures)]
     run = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     bench = json.loads(figures.read_text())
     assert bench["styles"] == ["long_straight_middle", "pixie"]
     assert bench["candidates"] == bench["transitions"] + sum(bench["filtered"].values()) == 40
     assert bench["world_steps"] > 0 and bench["world_steps_per_s"] > 0
+    assert bench["sim"]["gravity_threshold"] == 0.007 and bench["sim"]["particle_radius"] == 0.002  # merged
+    assert read_manifest(out)["config"]["sim"]["gravity_threshold"] == 0.007  # and simulated with
     assert len(complete_shards(out)) == 2  # one unit per style, kept
     assert json.loads((out / REPORT).read_text())["totals"]["transitions"] == bench["transitions"]
     again = subprocess.run(command, capture_output=True, text=True, timeout=600)

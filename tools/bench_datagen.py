@@ -2,6 +2,7 @@
 
     python tools/bench_datagen.py --device cpu --preset cpu-small
     python tools/bench_datagen.py --device cuda:0 --preset paper --worlds 32 --json out/bench_datagen.json
+    python tools/bench_datagen.py --device cuda:0 --preset paper --sim '{"gravity_threshold": 0.02}'
     python tools/bench_datagen.py --device cpu --preset cpu-small --strands 60 --vertices 16 --worlds 2 \
         --motions 2 --kinematic-only            # tiny smoke run
 
@@ -17,6 +18,7 @@ sparse head of hair is missed by the comb (no_contact).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import tempfile
@@ -28,6 +30,7 @@ import warp as wp
 from hairbot.data import Shard, generate_dataset, preset_config
 from hairbot.data.generate import parse_styles
 from hairbot.data.store import complete_shards
+from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
 
 PAPER_TRANSITIONS = 10_000
@@ -48,6 +51,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument("--out", type=Path, default=None, help="keep the dataset in this new folder")
+    parser.add_argument("--sim", type=json.loads, default=None,
+                        help='SimConfig overrides (a JSON object), e.g. \'{"gravity_threshold": 0.02}\'')
     parser.add_argument("--progress", action="store_true",
                         help="show the generator's progress bar (a run cut short then still says how far it got)")
     args = parser.parse_args()
@@ -60,7 +65,14 @@ def main() -> None:
                                    ("strands", args.strands), ("vertices", args.vertices)) if v is not None}
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
-    probe = preset_config(args.preset, styles=styles, motions=1, seed=args.seed, **overrides)
+    if args.sim is not None:
+        if not isinstance(args.sim, dict):
+            parser.error(f"--sim: expected a JSON object of SimConfig fields, got {args.sim!r}")
+        overrides["sim"] = args.sim
+    try:
+        probe = preset_config(args.preset, styles=styles, motions=1, seed=args.seed, **overrides)
+    except ConfigError as exc:
+        parser.error(str(exc))
     motions = args.motions or probe.motions_per_unit
     config = preset_config(args.preset, styles=styles, motions=motions, seed=args.seed, **overrides)
 
@@ -89,6 +101,7 @@ def main() -> None:
         "worlds": config.worlds,
         "strokes": motions,
         "tool_path": config.tool_path,
+        "sim": dataclasses.asdict(config.sim),
         "wall_s": wall,
         "candidates": candidates,
         "transitions": kept,
@@ -101,7 +114,9 @@ def main() -> None:
         "rejected_strokes": summary["dataset"]["totals"]["rejected_strokes"],
         "paper_10k_hours": PAPER_TRANSITIONS / (3600.0 * kept / wall) if kept else float("inf"),
         "command": f"python tools/bench_datagen.py --device {args.device} --preset {args.preset} --styles {args.styles}"
-                   + "".join(f" --{k.replace('_', '-')} {v}" for k, v in overrides.items() if k != "tool_path")
+                   + "".join(f" --{k.replace('_', '-')} {v}" for k, v in overrides.items()
+                             if k not in ("tool_path", "sim"))
+                   + (f" --sim '{json.dumps(args.sim)}'" if args.sim is not None else "")
                    + (f" --motions {args.motions}" if args.motions else "")
                    + (" --kinematic-only" if args.kinematic_only else ""),
     }
