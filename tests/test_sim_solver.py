@@ -622,16 +622,20 @@ def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
     assert last["gravity_strands"] == solver.gravity_flags()[0].sum()
 
 
-def test_contact_workload_counts_match_brute_force_pairs():
+@pytest.mark.parametrize("radius, vertices", [(None, 12), (0.005, 40)])  # every vertex / every 4th in contact
+def test_contact_workload_counts_match_brute_force_pairs(radius, vertices):
     import sys
 
     from hairbot.robot.model import REPO_ROOT
+    from hairbot.sim import contacts
 
     sys.path.insert(0, str(REPO_ROOT / "tools"))
     from contact_workload import workload
 
-    hair = spiky_hair(strands=80, vertices=12, length=0.08)
-    solver = HairSolver(hair, scheduled(), device="cpu")
+    hair = spiky_hair(strands=80, vertices=vertices, length=0.08)
+    solver = HairSolver(hair, scheduled(**({} if radius is None else {"particle_radius": radius})), device="cpu")
+    strides = solver.contact_grid.strides.numpy()
+    assert set(strides) == ({1} if radius is None else {4})
     comb_sweep(solver, hair, 12)  # the comb pushes strands into their neighbours
     stats = workload(solver)
     # Brute force over all pairs, from integrate()'s prediction.
@@ -646,10 +650,13 @@ def test_contact_workload_counts_match_brute_force_pairs():
     dist = np.linalg.norm(pred[:, None] - pred[None], axis=-1)
     start = np.linalg.norm(x[:, None] - x[None], axis=-1)
     strand = np.arange(len(x)) // n
-    other = strand[:, None] != strand[None]
+    member = np.isin(np.arange(len(x)), contacts.strided_members(strides, n))
+    moving &= member
+    other = (strand[:, None] != strand[None]) & member[None]
     reach = 2.0 * cfg.particle_radius
     within = (dist < reach) & other
     touching = within & (dist < np.minimum(reach, start))
+    assert stats["in_contact"] == member.sum()
     assert stats["moving"] == moving.sum() > 0
     assert stats["within_2r"]["mean"] == pytest.approx(within[moving].sum(axis=1).mean(), rel=1e-6)
     assert stats["contacts"]["mean"] == pytest.approx(touching[moving].sum(axis=1).mean(), rel=1e-6)
