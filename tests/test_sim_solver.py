@@ -405,8 +405,6 @@ def brute_force_corrections(scene: dict, stride: int = 1) -> tuple[np.ndarray, n
 def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
     """The sorted-grid contact pass against all pairs, with two overlapping worlds: the same pairs (counts)
     and the same summed corrections, for one thread per particle (CPU) and per row of cells (CUDA's form)."""
-    from hairbot.sim import contacts
-
     scene = dense_contact_scene(worlds=2)
     d_ref, c_ref = brute_force_corrections(scene)
     assert c_ref.sum() > 10 * len(c_ref)  # dense: most particles have many partners
@@ -518,14 +516,13 @@ def polyline_distance(p: np.ndarray, q: np.ndarray) -> float:
 
 @pytest.mark.cuda
 def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
-    from hairbot.sim import contacts
-
     scene = dense_contact_scene(worlds=2)
-    d_ref, c_ref = brute_force_corrections(scene)
-    d, c = inter_strand_corrections(scene, "cuda:0", 25, cells_per_reach=2)
-    same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
-    assert same.mean() > 0.999, (~same).sum()
-    np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
+    for stride in (1, 3):
+        d_ref, c_ref = brute_force_corrections(scene, stride)
+        d, c = inter_strand_corrections(scene, "cuda:0", 25, cells_per_reach=2, stride=stride)
+        same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
+        assert same.mean() > 0.999, (~same).sum()
+        np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
 def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
