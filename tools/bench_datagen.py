@@ -18,7 +18,6 @@ sparse head of hair is missed by the comb (no_contact).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import platform
 import tempfile
@@ -101,7 +100,7 @@ def main() -> None:
         "worlds": config.worlds,
         "strokes": motions,
         "tool_path": config.tool_path,
-        "sim": dataclasses.asdict(config.sim),
+        "sim": config.to_dict()["sim"],
         "wall_s": wall,
         "candidates": candidates,
         "transitions": kept,

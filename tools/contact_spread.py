@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.data.store import write_json
+from hairbot.errors import ConfigError
 from hairbot.sim import HairSolver, SimConfig, checks, contacts
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
@@ -80,7 +81,7 @@ def main() -> None:
         parser.error("--steps and --every must be >= 1")
     try:
         cfg = SimConfig.preset(args.preset).replace(**args.sim)
-    except TypeError as exc:
+    except (TypeError, ConfigError) as exc:
         parser.error(f"--sim: {exc}")
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     solver = HairSolver(hair.positions, cfg, twist_gap=hair.twist_gap, device=args.device)

@@ -151,17 +151,21 @@ def contact_strides(rest_positions: np.ndarray, radius: float, spacing: float) -
     W, S, N = rest.shape[:3]
     if N < 2 or spacing == 0.0:
         return np.ones(W * S, dtype=np.int32)
-    seg = np.linalg.norm(np.diff(rest, axis=2), axis=-1).reshape(W * S, N - 1)
-    longest = np.where(np.isfinite(seg), seg, np.inf).max(axis=1)
+    longest = np.linalg.norm(np.diff(rest, axis=2), axis=-1).reshape(W * S, N - 1).max(axis=1)
     stride = np.floor(spacing * 2.0 * radius / np.maximum(longest, 1e-12))
     return np.clip(stride, 1, N - 1).astype(np.int32)
+
+
+def members_per_strand(strides: np.ndarray, num_vertices: int) -> np.ndarray:
+    """Contact particles of each strand at its stride (`strided_members`)."""
+    return (num_vertices - 1) // np.asarray(strides, dtype=np.int64) + 1
 
 
 def strided_members(strides: np.ndarray, num_vertices: int) -> np.ndarray:
     """Global indices (ascending) of the contact particles: vertex v of strand g when (N - 1 - v) % m_g == 0."""
     N = num_vertices
     m = np.asarray(strides, dtype=np.int64)
-    per_strand = (N - 1) // m + 1
+    per_strand = members_per_strand(m, N)
     first = np.cumsum(per_strand) - per_strand  # each strand's first member in the list
     k = np.arange(per_strand.sum()) - np.repeat(first, per_strand)  # 0 at the member nearest the root
     g = np.repeat(np.arange(len(m)), per_strand)
@@ -197,7 +201,7 @@ class ContactGrid:
         particles_per_world = num_strands * num_vertices
         if strides is None:
             strides = np.ones(num_worlds * num_strands, dtype=np.int32)
-        self.count = int(((num_vertices - 1) // np.asarray(strides, dtype=np.int64) + 1).sum())
+        self.count = int(members_per_strand(strides, num_vertices).sum())  # before the members: the check below
         self.num_vertices = num_vertices
         self.device = device
         self.rows = (2 * cells_per_reach + 1) ** 2
