@@ -167,6 +167,21 @@ def test_filters_remove_a_planted_diverged_and_a_planted_no_contact_stroke(tmp_p
     assert result.stats["filtered"]["no_contact"] >= cfg.spans_per_stroke
 
 
+def test_pausing_the_worlds_that_finished_changes_no_byte_of_the_dataset(clean, tmp_path, monkeypatch):
+    """A world pauses after its last recorded state; simulating it on (pausing disabled) gives the same shards,
+    so the pause only saves the steps nobody records."""
+    from hairbot.sim.solver import HairSolver
+
+    asked = []
+    monkeypatch.setattr(HairSolver, "set_paused", lambda self, paused: asked.append(np.array(paused)))
+    config = tmp_path / "tiny.json"
+    config.write_text(json.dumps(TINY))
+    assert cli(["data", "generate", "--preset", "cpu-small", "--styles", ",".join(STYLES), "--motions", "4",
+                "--out", str(tmp_path / "ds"), "--config", str(config), "--no-progress"]) == 0
+    assert any(a.any() and not a.all() for a in asked), "one world should have finished before the other"
+    same_shards(clean, tmp_path / "ds")
+
+
 KILL = """
 import os, signal, sys
 import hairbot.data.generate as gen

@@ -90,6 +90,38 @@ def test_world_of_a_batch_matches_it_simulated_alone():
     np.testing.assert_allclose(batch.tool_force()[1], alone.tool_force()[0], rtol=1e-4, atol=1e-6)
 
 
+def test_a_paused_world_stands_still_and_resumes_where_it_stopped():
+    """World 1 pauses for 5 steps of a comb sweep (its comb held) while world 0 goes on; resumed, it runs the
+    same sweep as world 0, 5 steps late, and ends where world 0 was 5 steps before the end."""
+    hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    solver = HairSolver(np.stack([hair, hair]), scheduled(), device="cpu")
+    top = hair[hair[..., 2] > np.quantile(hair[..., 2], 0.7)].mean(axis=0)
+    axis = np.array([1.0, 0.0, 0.0])
+    steps, pause, delay = 24, range(8, 13), 5
+    tips = [top + [-0.08, 0.1 - 0.2 * k / steps, 0.0] for k in range(steps + 1)]
+    solver.set_tool(tips[0], axis, teleport=True)
+    history = []
+    for k in range(1, steps + 1):
+        k1 = k if k < pause.start else max(pause.start - 1, k - delay)  # world 1's comb waits while paused
+        solver.set_paused([False, k in pause])
+        solver.set_tool(np.stack([tips[k], tips[k1]]), axis)
+        before = solver.get_state()
+        solver.step()
+        state = solver.get_state()
+        history.append(state)
+        if k in pause:
+            assert np.array_equal(state.positions[1], before.positions[1])
+            assert np.array_equal(state.velocities[1], before.velocities[1])
+            assert np.array_equal(state.gravity_on[1], before.gravity_on[1])
+            assert solver.tool_force()[1].tolist() == [0.0, 0.0, 0.0]
+    assert solver.paused_worlds().tolist() == [False, False]
+    assert np.abs(history[-1].positions[0] - history[0].positions[0]).max() > 5e-3  # the comb moved hair
+    late = history[-1 - delay]
+    np.testing.assert_allclose(history[-1].positions[1], late.positions[0], atol=1e-6)
+    np.testing.assert_allclose(history[-1].velocities[1], late.velocities[0], atol=1e-4)
+    assert np.array_equal(history[-1].gravity_on[1], late.gravity_on[0])
+
+
 def test_roots_follow_a_moving_head_exactly():
     from scipy.spatial.transform import Rotation
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import warp as wp
 
 from hairbot.data import Shard, generate_dataset, preset_config
-from hairbot.data.generate import parse_styles
+from hairbot.data.generate import last_recorded_steps, parse_styles
 from hairbot.data.store import complete_shards
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
@@ -83,10 +83,11 @@ def main() -> None:
         root = args.out or Path(tmp) / "bench"
         summary = generate_dataset(config, root, device=args.device, progress=args.progress)
         wall = time.perf_counter() - start
-        world_steps = 0
+        world_steps = 0  # simulated: a world pauses after its last recorded state
         for path in complete_shards(root).values():
-            active = Shard(path).read("tool/active")
-            world_steps += active.shape[0] * (active.shape[1] - 1)
+            shard = Shard(path)
+            worlds = shard.read("tool/active").shape[0]
+            world_steps += int(last_recorded_steps(shard.read("states/world"), shard.read("states/step"), worlds).sum())
 
     stages = summary["stage_s"]
     kept, candidates = summary["transitions"], summary["candidates"]

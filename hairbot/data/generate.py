@@ -372,6 +372,18 @@ class UnitPlan:
     def num_states(self) -> int:
         return len(self.state_step)
 
+    @property
+    def world_steps(self) -> np.ndarray:
+        """[W] int: the steps each world is simulated for, up to its last recorded state (then it pauses)."""
+        return last_recorded_steps(self.state_world, self.state_step, self.worlds)
+
+
+def last_recorded_steps(state_world: np.ndarray, state_step: np.ndarray, worlds: int) -> np.ndarray:
+    """[W] int: each world's last recorded step, from a unit's state table (rest row: world -1)."""
+    last = np.zeros(worlds, dtype=np.int64)
+    np.maximum.at(last, state_world[state_world >= 0], state_step[state_world >= 0])
+    return last
+
 
 def plan_unit(strokes: list[SampledStroke], config: GenerateConfig) -> UnitPlan:
     """Assign strokes to worlds (longest first onto the least loaded world, so the batch ends early), lay them
@@ -518,8 +530,11 @@ def _simulate(config, unit, plan, rest, twist_gap, writer, device, ends_at, on_t
     clock = time.perf_counter()
     solver = HairSolver(np.repeat(rest[None], W, axis=0), config.sim, twist_gap=twist_gap, device=device)
     solver.set_tool(plan.tool_tip[:, 0], plan.tool_axis[:, 0], active=False, teleport=True)
+    last_step = plan.world_steps
     sim_time = 0.0
     for step in range(1, plan.steps + 1):
+        # A world past its last recorded state has nothing left to give: it stops costing solver time.
+        solver.set_paused(last_step < step)
         solver.set_tool(plan.tool_tip[:, step], plan.tool_axis[:, step], active=plan.tool_active[:, step])
         try:
             solver.step()

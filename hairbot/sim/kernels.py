@@ -469,6 +469,7 @@ def integrate(
     inv_mass: wp.array(dtype=float),
     rest_head: wp.array(dtype=wp.vec3),
     gravity_on: wp.array(dtype=int),
+    paused: wp.array(dtype=int),
     head_pose0: wp.array(dtype=wp.transform),
     head_pose1: wp.array(dtype=wp.transform),
     contact_depth: wp.array(dtype=float),
@@ -480,12 +481,15 @@ def integrate(
     strands_per_world: int,
 ):
     """Predict positions (damped velocity plus scheduled gravity); pinned particles (zero inverse mass: the
-    root, and the clamped first segment) follow the moving head."""
+    root, and the clamped first segment) follow the moving head. A paused world's particles stay where they
+    are (so none of them moves, queries contacts or wakes a strand) and keep their velocities."""
     p = wp.tid()
     g = p // num_vertices
     w = g // strands_per_world
     x_start[p] = x[p]
     contact_depth[p] = 0.0
+    if paused[w] != 0:
+        return
     if inv_mass[p] == 0.0:
         pose = pose_lerp(head_pose0[w], head_pose1[w], alpha)
         x[p] = wp.transform_point(pose, rest_head[p])
@@ -546,6 +550,7 @@ def interpolate_poses(
 def prepare_solve(
     x_start: wp.array(dtype=wp.vec3),
     gravity_on: wp.array(dtype=int),
+    paused: wp.array(dtype=int),
     tool: ToolCollider,
     tool_active: wp.array(dtype=int),
     head_pose0: wp.array(dtype=wp.transform),
@@ -559,10 +564,12 @@ def prepare_solve(
     """Each particle's comb slack for this substep, and the strands something may touch: awake (reset to 0
     before) marks a strand whose gravity is on, whose head moves this step, or one of whose particles the
     comb could reach without moving (its comb slack is under half its longer segment, so neither it nor a
-    segment through it can touch the comb's core)."""
+    segment through it can touch the comb's core). Nothing in a paused world is awake."""
     p = wp.tid()
     g = p // num_vertices
     w = g // strands_per_world
+    if paused[w] != 0:
+        return
     i = p - g * num_vertices
     xs = x_start[p]
     touchable = gravity_on[g] != 0 or not (head_pose0[w] == head_pose1[w])  # (Warp has == only)
@@ -799,6 +806,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
         rest_twist: wp.array(dtype=float),
         gap_of_strand: wp.array(dtype=int),
         gravity_on: wp.array(dtype=int),
+        paused: wp.array(dtype=int),
         head: HeadCollider,
         tool: ToolCollider,
         tool_active: wp.array(dtype=int),
@@ -817,12 +825,13 @@ def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
 
         A strand that came to rest (every particle stopped in its last solve) sleeps: it is skipped while
         nothing can touch it (`awake`, from `prepare_solve` and the inter-strand contacts). Its positions then
-        equal their substep start and its velocities stay zero."""
+        equal their substep start and its velocities stay zero. A paused world's strands are skipped (their
+        velocities kept)."""
         g, lane = wp.tid()
-        if params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0:
+        w = g // strands_per_world
+        if paused[w] != 0 or (params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0):
             return  # the whole block: g is the block's strand
         base = g * N
-        w = g // strands_per_world
         # "_s": the strand's copy in shared memory, indexed by vertex. Only the positions go back.
         x_tile = wp.tile_load(x, shape=(N,), offset=(base,), storage="shared")
         x_s = view(x_tile)
@@ -904,13 +913,14 @@ def schedule_gravity(
     rest_head: wp.array(dtype=wp.vec3),
     head_pose: wp.array(dtype=wp.transform),
     gravity_on: wp.array(dtype=int),
+    paused: wp.array(dtype=int),
     threshold: float,
     num_vertices: int,
     strands_per_world: int,
 ):
     """Turn gravity on for a strand once any of its particles left its rest place by more than threshold."""
     g = wp.tid()
-    if gravity_on[g] != 0:
+    if gravity_on[g] != 0 or paused[g // strands_per_world] != 0:
         return
     inv = wp.transform_inverse(head_pose[g // strands_per_world])
     base = g * num_vertices

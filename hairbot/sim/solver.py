@@ -192,6 +192,8 @@ class HairSolver:
         up = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (W, 1))
         self.tool_tip0, self.tool_tip1 = vec3(far), vec3(far)
         self.tool_axis0, self.tool_axis1 = vec3(up), vec3(up)
+        self.paused = wp.zeros(W, dtype=int, device=dev)
+        self._paused_host = np.zeros(W, dtype=bool)
         self.tool_active = wp.zeros(W, dtype=int, device=dev)
         self._tool_active_host = np.zeros(W, dtype=np.int32)  # mirror: no device read-back per step
         self.tool_impulse = wp.zeros(W, dtype=wp.vec3, device=dev)
@@ -302,9 +304,24 @@ class HairSolver:
         T_solver_head = np.linalg.inv(self.T_world_solver) @ T
         self.head_pose1.assign(_pose7(T_solver_head).astype(np.float32))
 
+    def set_paused(self, paused: bool | np.ndarray) -> None:
+        """Pause worlds ([B] bool, or one bool for all): a paused world's time stands still while the others
+        step (positions, velocities and gravity flags kept, no comb force), and costs next to nothing: a
+        batch whose worlds finish at different times stops simulating the finished ones. Its head and comb
+        should not move while it is paused (its roots would jump to the new head pose on resuming)."""
+        flags = np.broadcast_to(np.asarray(paused, dtype=bool), (self.num_worlds,))
+        if not np.array_equal(flags, self._paused_host):
+            self.paused.assign(flags.astype(np.int32))
+            self._paused_host = flags.copy()
+
+    def paused_worlds(self) -> np.ndarray:
+        """[B] bool: the worlds `set_paused` paused."""
+        return self._paused_host.copy()
+
     # -------------------------------------------------------------------------------------------- step
     def step(self) -> None:
-        """Advance every world by `config.dt`. Raises SimulationDiverged on a non-finite state."""
+        """Advance every world by `config.dt` (paused worlds stand still). Raises SimulationDiverged on a
+        non-finite state."""
         if self._use_graph:
             if self._graph is None:
                 self._simulate_step()  # compile kernels before capturing
@@ -337,11 +354,12 @@ class HairSolver:
             launch(kernels.interpolate_poses, W, self.head_pose0, self.head_pose1, self.tool_tip0,
                    self.tool_axis0, self.tool_tip1, self.tool_axis1, a0, a1, self.poses)
             launch(kernels.integrate, P, self.x, self.v, self.x_start, self.inv_mass, self.rest_head,
-                   self.gravity_on, self.head_pose0, self.head_pose1, self.contacts.depth, self.gravity,
+                   self.gravity_on, self.paused, self.head_pose0, self.head_pose1, self.contacts.depth, self.gravity,
                    cfg.damping, h, a1, N, S)
             self.awake.zero_()
-            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.tool_collider, self.tool_active,
-                   self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius, self.awake, N, S)
+            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.paused, self.tool_collider,
+                   self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius,
+                   self.awake, N, S)
             if self.contact_grid is not None:
                 self.contact_grid.build(self.x, self.x_start, self.inv_mass)
                 launch(contacts.inter_strand_contacts, (self.contact_grid.count, self.contact_threads),
@@ -354,12 +372,12 @@ class HairSolver:
                 self.contact_count.zero_()
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
-                              self.rest_twist, self.twist_gap, self.gravity_on, self.head_collider,
+                              self.rest_twist, self.twist_gap, self.gravity_on, self.paused, self.head_collider,
                               self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
                               self._strand_params, self.resting, self.awake, S, lanes])
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
-                   cfg.gravity_threshold, N, S)
+                   self.paused, cfg.gravity_threshold, N, S)
         wp.copy(self.head_pose0, self.head_pose1)
         wp.copy(self.tool_tip0, self.tool_tip1)
         wp.copy(self.tool_axis0, self.tool_axis1)
