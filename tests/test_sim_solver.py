@@ -396,11 +396,12 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
                                 wp.get_device(device), cells_per_reach,
                                 np.full(scene["worlds"] * scene["strands"], stride, np.int32))
     grid.build(x, arr(scene["x_start"]), inv_mass)
-    n = len(scene["x"])
-    delta, count = wp.zeros(n, dtype=wp.vec3, device=device), wp.zeros(n, dtype=float, device=device)
     wp.launch(contacts.inter_strand_contacts, (grid.count, threads), device=device,
-              inputs=[grid.sorted, delta, count, scene["radius"], scene["friction"], threads])
-    return delta.numpy(), count.numpy()
+              inputs=[grid.sorted, grid.delta, grid.hits, scene["radius"], scene["friction"], threads])
+    n, particle = len(scene["x"]), grid.sorted.order.numpy()[: grid.count]  # sorted slot -> particle
+    delta, count = np.zeros((n, 3), np.float32), np.zeros(n, np.float32)
+    delta[particle], count[particle] = grid.delta.numpy(), grid.hits.numpy()
+    return delta, count
 
 
 def brute_force_corrections(scene: dict, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -495,9 +496,12 @@ def test_contact_corrections_move_the_vertices_between_contact_particles_by_thei
     x = rng.normal(size=(strands * vertices, 3)).astype(np.float32)
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device="cpu")  # noqa: E731
     out, awake = arr(x), wp.zeros(strands, dtype=int, device="cpu")
+    slots = rng.permutation(len(x)).astype(np.int32)  # particle -> the slot holding its sums
+    delta_in_slots, count_in_slots = np.zeros_like(delta), np.zeros_like(count)
+    delta_in_slots[slots], count_in_slots[slots] = delta, count
     wp.launch(contacts.apply_contact_deltas, len(x), device="cpu",
-              inputs=[out, arr(inv_mass, float), arr(delta), arr(count, float), 0.5, arr(strides, int), awake,
-                      vertices])
+              inputs=[out, arr(inv_mass, float), arr(delta_in_slots), arr(count_in_slots, float), arr(slots, int),
+                      0.5, arr(strides, int), awake, vertices])
     averaged = np.where(count[:, None] > 0, delta * 0.5 / np.maximum(count, 1)[:, None], 0.0)
     expected = x.copy()
     for g, m in enumerate(strides):

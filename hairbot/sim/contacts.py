@@ -46,6 +46,7 @@ class SortedParticles:
     """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
 
     order: wp.array(dtype=int)  # sorted slot -> particle
+    slot_of: wp.array(dtype=int)  # contact particle -> its sorted slot (other particles: unused)
     tag: wp.array(dtype=int)  # sorted slot -> 2 x global strand + 1 if it queries (`strand_of`, `queries`)
     x: wp.array(dtype=wp.vec3)
     x_start: wp.array(dtype=wp.vec3)
@@ -109,17 +110,22 @@ def gather_sorted(
     count: int,
     num_vertices: int,
     out: SortedParticles,
+    delta: wp.array(dtype=wp.vec3),
+    hits: wp.array(dtype=float),
 ):
     """Copy each contact particle into its sorted slot and mark where each occupied cell's run starts and
-    ends. A contact particle stands for the m vertices of its strand's stride: its inverse mass is its own
-    over m."""
+    ends; clear the slot's correction sum and contact count for the pass. A contact particle stands for the m
+    vertices of its strand's stride: its inverse mass is its own over m."""
     i = wp.tid()
+    delta[i] = wp.vec3(0.0, 0.0, 0.0)
+    hits[i] = 0.0
     key = keys[i]
     if i == 0 or keys[i - 1] != key:
         out.start[key] = i
     if i == count - 1 or keys[i + 1] != key:
         out.end[key] = i + 1
     p = out.order[i]
+    out.slot_of[p] = i
     xp = finite_or_far_away(x[p])
     moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
     g = p // num_vertices
@@ -218,6 +224,11 @@ class ContactGrid:
         self.keys = wp.zeros(2 * self.count, dtype=int, device=device)
         self.sorted = SortedParticles()
         self.sorted.order = wp.zeros(2 * self.count, dtype=int, device=device)
+        self.sorted.slot_of = wp.zeros(num_worlds * particles_per_world, dtype=int, device=device)
+        self.delta = wp.zeros(self.count, dtype=wp.vec3, device=device)
+        """Per sorted slot: the summed corrections of the last contact pass (cleared by `build`)."""
+        self.hits = wp.zeros(self.count, dtype=float, device=device)
+        """Per sorted slot: its contacts in the last pass."""
         self.sorted.tag = wp.zeros(self.count, dtype=int, device=device)
         self.sorted.x = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.x_start = wp.zeros(self.count, dtype=wp.vec3, device=device)
@@ -237,7 +248,8 @@ class ContactGrid:
         s.start.zero_()  # an empty cell reads [0, 0)
         s.end.zero_()
         wp.launch(gather_sorted, n, device=self.device,
-                  inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s])
+                  inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s, self.delta,
+                          self.hits])
 
 
 @wp.func
@@ -249,10 +261,12 @@ def contacts_in_run(
     reach: float,
     friction: float,
     delta: wp.array(dtype=wp.vec3),
-    count: wp.array(dtype=float),
+    hits: wp.array(dtype=float),
 ) -> wp.vec4:
     """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1: returns its own summed
-    correction and contact count; scatters the partner's share to each free partner. A pair of two moving
+    correction and contact count; scatters the partner's share to each free partner (into its slot: the
+    slots of a run lie side by side, so a query's scattered atomics hit a few cache lines, where the
+    particles' own indices were all over the state). A pair of two moving
     particles is the one's with the larger slot: the rule is symmetric (the other would find the opposite
     correction), so each such pair is computed once."""
     xp, xp_start, wp_ = s.x[i], s.x_start[i], s.inv_mass[i]
@@ -287,9 +301,8 @@ def contacts_in_run(
         own = corr * (wp_ / (wp_ + wj))
         acc = acc + wp.vec4(own[0], own[1], own[2], 1.0)
         if wj > 0.0:
-            j = s.order[k]
-            wp.atomic_add(delta, j, -corr * (wj / (wp_ + wj)))
-            wp.atomic_add(count, j, 1.0)
+            wp.atomic_add(delta, k, -corr * (wj / (wp_ + wj)))
+            wp.atomic_add(hits, k, 1.0)
     return acc
 
 
@@ -297,7 +310,7 @@ def contacts_in_run(
 def inter_strand_contacts(
     s: SortedParticles,
     delta: wp.array(dtype=wp.vec3),
-    count: wp.array(dtype=float),
+    hits: wp.array(dtype=float),
     radius: float,
     friction: float,
     threads_per_particle: int,
@@ -311,7 +324,8 @@ def inter_strand_contacts(
     Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
     to its partner (a pair of two moving particles is taken once, by the later slot: in the moving region
-    most partners move, and each used to compute the pair). Corrections are averaged per particle (Jacobi).
+    most partners move, and each used to compute the pair). Corrections and contacts are summed per sorted
+    slot (`ContactGrid.delta`, `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
 
     The cells of a row along x are consecutive slots, so their particles are one run of the sorted order
     (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row is its own
@@ -347,21 +361,20 @@ def inter_strand_contacts(
             start, end = int(s.start[slot]), int(s.end[slot])
             if end > start:
                 if start != hi:  # not adjacent to the run (the grid wraps here): walk the run first
-                    acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, count)
+                    acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, hits)
                     lo = start
                 hi = end
-        acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, count)
+        acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, hits)
     if acc[3] > 0.0:
-        p = s.order[i]
-        wp.atomic_add(delta, p, wp.vec3(acc[0], acc[1], acc[2]))
-        wp.atomic_add(count, p, acc[3])
+        wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
+        wp.atomic_add(hits, i, acc[3])
 
 
 @wp.func
-def averaged_delta(delta: wp.array(dtype=wp.vec3), count: wp.array(dtype=float), p: int, relax: float) -> wp.vec3:
-    c = count[p]
+def averaged_delta(delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float), slot: int, relax: float) -> wp.vec3:
+    c = hits[slot]
     if c > 0.0:
-        return delta[p] * (relax / c)
+        return delta[slot] * (relax / c)
     return wp.vec3(0.0, 0.0, 0.0)
 
 
@@ -370,16 +383,17 @@ def apply_contact_deltas(
     x: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     delta: wp.array(dtype=wp.vec3),
-    count: wp.array(dtype=float),
+    hits: wp.array(dtype=float),
+    slot_of: wp.array(dtype=int),
     relax: float,
     strides: wp.array(dtype=int),
     awake: wp.array(dtype=int),
     num_vertices: int,
 ):
     """Move each free particle by the averaged inter-strand corrections of the contact particles on either
-    side of it, weighted by the hat functions of its strand's stride (at stride 1 its own): a contact
-    particle's correction moves the vertices it stands for, as all of them would have been moved. A strand
-    so moved is awake. The caller zeroes `delta` and `count` after (each thread reads its neighbours')."""
+    side of it (summed in their sorted slots), weighted by the hat functions of its strand's stride (at
+    stride 1 its own): a contact particle's correction moves the vertices it stands for, as all of them would
+    have been moved. A strand so moved is awake."""
     p = wp.tid()
     if inv_mass[p] == 0.0:
         return
@@ -389,11 +403,13 @@ def apply_contact_deltas(
     hi = num_vertices - 1 - ((num_vertices - 1 - v) // m) * m  # the first contact particle at or past v
     t = float(hi - v) / float(m)  # the lower one's weight
     base = g * num_vertices
-    d = averaged_delta(delta, count, base + hi, relax) * (1.0 - t)
-    touched = count[base + hi] > 0.0
+    upper = slot_of[base + hi]
+    d = averaged_delta(delta, hits, upper, relax) * (1.0 - t)
+    touched = hits[upper] > 0.0
     if t > 0.0 and hi - m >= 0:
-        d = d + averaged_delta(delta, count, base + hi - m, relax) * t
-        touched = touched or count[base + hi - m] > 0.0
+        lower = slot_of[base + hi - m]
+        d = d + averaged_delta(delta, hits, lower, relax) * t
+        touched = touched or hits[lower] > 0.0
     if touched:
         x[p] = x[p] + d
         awake[g] = 1

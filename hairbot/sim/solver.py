@@ -172,8 +172,6 @@ class HairSolver:
         self.x = vec3(rest)
         self.v = wp.zeros(P, dtype=wp.vec3, device=dev)
         self.x_start = wp.zeros(P, dtype=wp.vec3, device=dev)
-        self.contact_delta = wp.zeros(P, dtype=wp.vec3, device=dev)
-        self.contact_count = wp.zeros(P, dtype=float, device=dev)
         self.inv_mass = scalar(inv_mass.astype(np.float32))
         self.rest_length = scalar(rest_length.astype(np.float32))
         self.rest_bend = scalar(rest_bend.astype(np.float32))
@@ -361,15 +359,12 @@ class HairSolver:
                    self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius,
                    self.awake, N, S)
             if self.contact_grid is not None:
-                self.contact_grid.build(self.x, self.x_start, self.inv_mass)
-                launch(contacts.inter_strand_contacts, (self.contact_grid.count, self.contact_threads),
-                       self.contact_grid.sorted,
-                       self.contact_delta, self.contact_count, cfg.particle_radius, cfg.hair_friction,
-                       self.contact_threads)
-                launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, self.contact_delta,
-                       self.contact_count, cfg.relaxation, self.contact_grid.strides, self.awake, N)
-                self.contact_delta.zero_()
-                self.contact_count.zero_()
+                grid = self.contact_grid
+                grid.build(self.x, self.x_start, self.inv_mass)
+                launch(contacts.inter_strand_contacts, (grid.count, self.contact_threads), grid.sorted, grid.delta,
+                       grid.hits, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
+                launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, grid.delta, grid.hits,
+                       grid.sorted.slot_of, cfg.relaxation, grid.strides, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
                               self.rest_twist, self.twist_gap, self.gravity_on, self.paused, self.head_collider,
