@@ -7,6 +7,7 @@
 #   bash tools/compare_sim_gpu.sh other OUT_DIR
 #   WORLDS="1" STEPS="this_sim other_sim" bash tools/compare_sim_gpu.sh other OUT_DIR   # less device time
 #   SIM_ARGS="--sleep on off" bash tools/compare_sim_gpu.sh other OUT_DIR                # more bench_sim options
+#   SIM_LIMIT=280 ...                                                                      # bench_sim's limit, s
 #
 # `other` must be an untracked (or carried) folder: the device copies only this working tree.
 set -u
@@ -26,9 +27,10 @@ read -r -a worlds <<<"${WORLDS:-1 32}"
 read -r -a sim_args <<<"${SIM_ARGS:-}"
 sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10 "${sim_args[@]}")
 tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
-step this_sim 180 "$py" "${sim[@]}" --json "$out/this_sim.json"
+limit=${SIM_LIMIT:-180}
+step this_sim "$limit" "$py" "${sim[@]}" --json "$out/this_sim.json"
 cd "$other"
-PYTHONPATH=$site:$other step other_sim 180 "$py" "${sim[@]}" --json "$out/other_sim.json"
+PYTHONPATH=$site:$other step other_sim "$limit" "$py" "${sim[@]}" --json "$out/other_sim.json"
 PYTHONPATH=$site:$other step other_tests 90 "$py" "${tests[@]}"
 cd "$root"
 step metrics 60 "$py" tools/bench_metrics.py --device cuda --warmup 1 --repeats 5 --json "$out/bench_metrics.json"
