@@ -612,10 +612,12 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
 
     out = tmp_path / "bench.json"
     run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "bench_sim.py"), "--strands", "60", "--vertices",
-                          "16", "--steps", "2", "--json", str(out)], capture_output=True, text=True, timeout=300)
+                          "16", "--steps", "2", "--from-step", "120", "--json", str(out)], capture_output=True,
+                         text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     row = json.loads(out.read_text())["rows"][0]
-    assert row["steps_per_s"] > 0 and row["comb_in_hair_from_step"] > 0
+    assert row["steps_per_s"] > 0 and 0 < row["comb_in_hair_from_step"] < 120 and row["timed_from_step"] == 121
+    assert 0.0 < row["moving_fraction"] <= 1.0
     kernels = row["kernel_ms_per_step"]
     assert {"solve_strands", "integrate"} <= set(kernels) and all(ms >= 0.0 for ms in kernels.values())
 

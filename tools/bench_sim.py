@@ -4,7 +4,9 @@
     python tools/bench_sim.py --device cuda:0 --preset paper --worlds 1 8 32 --json out/bench_sim.json
 
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
-combing, not resting hair (the warm-up runs the stroke up to there). On CUDA it is timed with and
+combing, not resting hair (the warm-up runs the stroke up to there), or at `--from-step K` if later: a dataset
+rollout spends most of its steps with most of the hair moving (at step 150 of the demo stroke ~90 % of the
+paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share. On CUDA it is timed with and
 without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
 per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
 rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig
+from hairbot.sim import HairSolver, SimConfig, contacts
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
@@ -45,30 +47,40 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
                       lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads)
 
 
-def timed_steps(solver: HairSolver, steps: int) -> tuple[float, int]:
-    """Seconds per step with the comb in the hair, and the step at which it first met the hair: the warm-up
-    (compile, graph capture) runs the stroke until the comb carries a load, then `steps` are timed."""
+def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
+    """Seconds per step with the comb in the hair, the step at which it first met the hair, and the first
+    timed step: the warm-up
+    (compile, graph capture) runs the stroke until the comb carries a load and to `from_step`, then `steps`
+    are timed."""
     stroke = demo_stroke(solver.head)
     tip, axis, _ = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, teleport=True)
     k = 0
     contact = False
-    while k < 3 or (not contact and (k + 1) * solver.config.dt < stroke.duration_s):
+    first_contact = None
+    while k < max(3, from_step) or (first_contact is None and (k + 1) * solver.config.dt < stroke.duration_s):
         k += 1
-        tip, axis, _ = tool_pose_at(stroke, k * solver.config.dt)
-        solver.set_tool(tip, axis)
+        tip, axis, active = tool_pose_at(stroke, k * solver.config.dt)
+        solver.set_tool(tip, axis, active=active)
         solver.step()
-        contact = bool(np.linalg.norm(solver.tool_force(), axis=-1).max() > 0.0)
-    if not contact:
+        if first_contact is None and np.linalg.norm(solver.tool_force(), axis=-1).max() > 0.0:
+            first_contact = k
+    if first_contact is None:
         raise SystemExit("the demo stroke never met the hair: nothing to time")
     wp.synchronize_device(solver.device)
     start = time.perf_counter()
     for j in range(steps):
-        tip, axis, _ = tool_pose_at(stroke, (k + 1 + j) * solver.config.dt)
-        solver.set_tool(tip, axis)
+        tip, axis, active = tool_pose_at(stroke, (k + 1 + j) * solver.config.dt)
+        solver.set_tool(tip, axis, active=active)
         solver.step()
     wp.synchronize_device(solver.device)
-    return (time.perf_counter() - start) / steps, k
+    return (time.perf_counter() - start) / steps, first_contact, k + 1
+
+
+def moving_fraction(solver: HairSolver) -> float:
+    """Share of the particles that moved in the last substep (those query the contact grid)."""
+    speed = np.linalg.norm(solver.v.numpy(), axis=1)
+    return float((speed * solver.config.substep_dt > contacts.MOVING_M).mean())
 
 
 def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
@@ -115,6 +127,9 @@ def main() -> None:
     add_demo_hair_arguments(parser)
     parser.add_argument("--worlds", type=int, nargs="+", default=[1])
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--from-step", type=int, default=0,
+                        help="time from this step of the demo stroke on (default: where the comb first loads the "
+                             "hair); e.g. 150 for hair that mostly moves, as in a dataset rollout")
     parser.add_argument("--lanes", type=int, nargs="+", default=[None],
                         help="CUDA threads per strand to compare (default: the solver's choice)")
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
@@ -139,7 +154,7 @@ def main() -> None:
                for spacing in args.contact_spacing for g in ([True, False] if device.is_cuda else [False])]
     for worlds, use_graph, lanes, sleep, cells, threads, spacing in configs:
         solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing)
-        sec, contact_step = timed_steps(solver, args.steps)
+        sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
         row = {
@@ -154,6 +169,8 @@ def main() -> None:
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
             "comb_in_hair_from_step": contact_step,
+            "timed_from_step": first_timed,
+            "moving_fraction": moving_fraction(solver),
             "ms_per_step": sec * 1e3,
             "steps_per_s": 1.0 / sec,
             "world_steps_per_s": worlds / sec,
@@ -167,7 +184,8 @@ def main() -> None:
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
             f"threads={solver.contact_threads} spacing={cfg.contact_spacing:g} ({row['contact_particles']} in contact) "
-            f"{solver.num_strands}x{solver.num_vertices}: "
+            f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
+            f"({100 * row['moving_fraction']:.0f} % moving): "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "
             f"{row['particle_substep_iterations_per_s']:.3g} particle-substep-iter/s  "
