@@ -311,3 +311,22 @@ def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_pa
     assert json.loads((out / REPORT).read_text())["totals"]["transitions"] == bench["transitions"]
     again = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert again.returncode == 2 and "exists" in again.stderr  # a resumed dataset would time nothing
+
+
+def test_profile_rollout_times_every_step_of_the_unit_and_the_kernels_where_asked(tmp_path):
+    from hairbot.robot.model import REPO_ROOT
+
+    figures = tmp_path / "profile.json"
+    run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "profile_rollout.py"), "--strands", "60",
+                          "--vertices", "16", "--worlds", "2", "--kinematic-only", "--at", "30", "--every", "20",
+                          "--json", str(figures)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    profile = json.loads(figures.read_text())
+    spans = [tuple(r["steps"]) for r in profile["timeline"]]
+    assert spans[0][0] == 2 and spans[-1][1] == profile["steps"]  # step 1 (compiling) untimed
+    assert all(b[0] == a[1] + 1 for a, b in zip(spans, spans[1:]))  # every step once
+    running = [r["worlds_running"] for r in profile["timeline"]]
+    assert running[0] == 2 and running == sorted(running, reverse=True)  # finished worlds pause
+    assert all(0.0 <= r["moving_fraction"] <= 1.0 and r["ms_per_step"] > 0 for r in profile["timeline"])
+    assert {"solve_strands", "integrate"} <= set(profile["kernel_ms_per_step"]["30"])
+    assert profile["world_steps_per_s"] > 0

@@ -6,8 +6,9 @@
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
 combing, not resting hair (the warm-up runs the stroke up to there), or at `--from-step K` if later: a dataset
 rollout spends most of its steps with most of the hair moving (at step 150 of the demo stroke ~90 % of the
-paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share. On CUDA it is timed with and
-without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
+paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share (what a
+whole dataset rollout costs: `tools/profile_rollout.py`). On CUDA it is timed with and without CUDA graph
+capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
 per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
 rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
 shows how far from memory-bound the solver is.
@@ -19,14 +20,14 @@ import argparse
 import json
 import platform
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig, contacts
+from hairbot.sim import HairSolver, SimConfig
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
+from hairbot.sim.profile import kernel_times, moving_fraction
 from hairbot.sim.rollout import tool_pose_at
 
 BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
@@ -75,51 +76,6 @@ def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[flo
         solver.step()
     wp.synchronize_device(solver.device)
     return (time.perf_counter() - start) / steps, first_contact, k + 1
-
-
-def moving_fraction(solver: HairSolver) -> float:
-    """Share of the particles that moved in the last substep (those query the contact grid)."""
-    speed = np.linalg.norm(solver.v.numpy(), axis=1)
-    return float((speed * solver.config.substep_dt > contacts.MOVING_M).mean())
-
-
-def kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
-    """ms per step spent in each kernel (CUDA activity timing, no graph)."""
-    wp.timing_begin(cuda_filter=wp.TIMING_ALL)
-    for _ in range(steps):
-        solver._simulate_step()
-    results = wp.timing_end()
-    totals: dict[str, float] = defaultdict(float)
-    for r in results:
-        # A kernel built by a factory (solve_strands) is named after it: "<factory>__locals__<kernel>_<hash>".
-        name = r.name.split("_cuda_kernel")[0].replace("forward", "").strip("_").split("__locals__")[-1]
-        totals[name] += r.elapsed / steps
-    return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
-
-
-def cpu_kernel_breakdown(solver: HairSolver, steps: int = 2) -> dict[str, float]:
-    """ms per step spent in each kernel on the CPU, where launches are synchronous: wall time around every
-    `wp.launch` and the contact grid's sort, for the duration of the measurement only."""
-    totals: dict[str, float] = defaultdict(float)
-    launch, sort = wp.launch, wp.utils.radix_sort_pairs
-
-    def timed_launch(kernel, *args, **kwargs):
-        start = time.perf_counter()
-        launch(kernel, *args, **kwargs)
-        totals[kernel.key.split("__locals__")[-1]] += (time.perf_counter() - start) * 1e3 / steps
-
-    def timed_sort(*args, **kwargs):
-        start = time.perf_counter()
-        sort(*args, **kwargs)
-        totals["radix_sort_pairs"] += (time.perf_counter() - start) * 1e3 / steps
-
-    wp.launch, wp.utils.radix_sort_pairs = timed_launch, timed_sort
-    try:
-        for _ in range(steps):
-            solver._simulate_step()
-    finally:
-        wp.launch, wp.utils.radix_sort_pairs = launch, sort
-    return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
 
 def main() -> None:
@@ -178,7 +134,7 @@ def main() -> None:
             "min_dram_GB_per_s": particles * cfg.substeps * BYTES_PER_PARTICLE_SUBSTEP / sec / 1e9,
         }
         if not use_graph:
-            row["kernel_ms_per_step"] = (kernel_breakdown if device.is_cuda else cpu_kernel_breakdown)(solver)
+            row["kernel_ms_per_step"] = kernel_times(solver)
         rows.append(row)
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "

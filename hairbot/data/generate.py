@@ -67,7 +67,7 @@ import sys
 import time
 import warnings
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,6 +80,7 @@ from hairbot.data.store import (
     write_json,
 )
 from hairbot.data.strokes import SampledStroke, StrokeSampler, StrokeSamplerConfig, ToolPath
+from hairbot.hair.strands import Strands
 from hairbot.hair.styles import STYLE_NAMES, TRAIN_STYLES, UNSEEN_STYLES, make_hairstyle, style_split
 from hairbot.head import default_head
 from hairbot.sim import HairSolver, SimConfig, checks
@@ -460,6 +461,41 @@ def _hairstyle(style: str, strands: int, vertices: int, seed: int):
     return make_hairstyle(style, num_strands=strands, num_vertices=vertices, seed=seed)
 
 
+def sample_unit(config: GenerateConfig, unit: WorkUnit) -> tuple[Strands, list[SampledStroke], UnitPlan]:
+    """A unit's hairstyle, its sampled strokes (robot-checked) and their layout in time: a function of the
+    config and the unit only."""
+    hair = _hairstyle(unit.style, config.strands, config.vertices, config.seed)
+    sampler = StrokeSampler(config.sampler, hair.positions.astype(np.float32), config.sim.dt,
+                            tool_path=config.tool_path)
+    rng = unit.rng(config.seed, 0)
+    strokes = [sampler.sample(rng) for _ in range(unit.motions)]
+    return hair, strokes, plan_unit(strokes, config)
+
+
+def unit_solver(config: GenerateConfig, plan: UnitPlan, hair: Strands, device: str) -> HairSolver:
+    """The batched solver of a unit's worlds, at rest, its combs parked where they start."""
+    rest = np.repeat(hair.positions.astype(np.float32)[None], plan.worlds, axis=0)
+    solver = HairSolver(rest, config.sim, twist_gap=hair.twist_gap, device=device)
+    solver.set_tool(plan.tool_tip[:, 0], plan.tool_axis[:, 0], active=False, teleport=True)
+    return solver
+
+
+def step_unit(solver: HairSolver, plan: UnitPlan) -> Iterator[tuple[int, int | None]]:
+    """Step a unit's solver through its plan, yielding (step, the world that diverged in it or None) after
+    each step. A world past its last recorded state has nothing left to give: it pauses, so it stops costing
+    solver time."""
+    last_step = plan.world_steps
+    for step in range(1, plan.steps + 1):
+        solver.set_paused(last_step < step)
+        solver.set_tool(plan.tool_tip[:, step], plan.tool_axis[:, step], active=plan.tool_active[:, step])
+        try:
+            solver.step()
+        except SimulationDiverged as exc:  # raised after the step: the other worlds go on
+            yield step, exc.world
+            continue
+        yield step, None
+
+
 def generate_unit(
     config: GenerateConfig,
     unit: WorkUnit,
@@ -472,18 +508,14 @@ def generate_unit(
     on_transitions(n) is called as n more candidate transitions have been simulated."""
     timings: dict[str, float] = {}
     clock = time.perf_counter()
-    hair = _hairstyle(unit.style, config.strands, config.vertices, config.seed)
+    hair, strokes, plan = sample_unit(config, unit)
     rest = hair.positions.astype(np.float32)  # [S, N, 3] m, head frame
-    sampler = StrokeSampler(config.sampler, rest, config.sim.dt, tool_path=config.tool_path)
-    rng = unit.rng(config.seed, 0)
-    strokes = [sampler.sample(rng) for _ in range(unit.motions)]
-    plan = plan_unit(strokes, config)
     timings["sample"] = time.perf_counter() - clock
 
     ends_at = np.bincount(plan.stroke_rows[plan.transitions[:, 0], plan.transitions[:, 2] + 1],
                           minlength=plan.num_states)  # candidate transitions completed by each state
     with ShardWriter(root, unit.name) as writer:
-        sim = _simulate(config, unit, plan, rest, hair.twist_gap, writer, device, ends_at, on_transitions, timings)
+        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings)
         clock = time.perf_counter()
         stats = _write_unit(config, unit, plan, strokes, rest, sim, writer, device)
         writer.commit({
@@ -507,8 +539,9 @@ class _Simulated:
     diverged_step: np.ndarray  # [W], first step the solver reported the world diverged (large: never)
 
 
-def _simulate(config, unit, plan, rest, twist_gap, writer, device, ends_at, on_transitions, timings) -> _Simulated:
+def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings) -> _Simulated:
     """Run the unit's worlds, record and voxelize the planned states (written into the shard as they come)."""
+    rest = hair.positions.astype(np.float32)
     head = default_head()
     W, M = plan.worlds, plan.num_states
     S, N = rest.shape[:2]
@@ -528,18 +561,11 @@ def _simulate(config, unit, plan, rest, twist_gap, writer, device, ends_at, on_t
         record.setdefault(int(plan.state_step[r]), []).append(r)
 
     clock = time.perf_counter()
-    solver = HairSolver(np.repeat(rest[None], W, axis=0), config.sim, twist_gap=twist_gap, device=device)
-    solver.set_tool(plan.tool_tip[:, 0], plan.tool_axis[:, 0], active=False, teleport=True)
-    last_step = plan.world_steps
+    solver = unit_solver(config, plan, hair, device)
     sim_time = 0.0
-    for step in range(1, plan.steps + 1):
-        # A world past its last recorded state has nothing left to give: it stops costing solver time.
-        solver.set_paused(last_step < step)
-        solver.set_tool(plan.tool_tip[:, step], plan.tool_axis[:, step], active=plan.tool_active[:, step])
-        try:
-            solver.step()
-        except SimulationDiverged as exc:  # raised after the step: the other worlds go on
-            out.diverged_step[exc.world] = min(out.diverged_step[exc.world], step)
+    for step, diverged in step_unit(solver, plan):
+        if diverged is not None:
+            out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
         out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
         if step not in record:
             continue
