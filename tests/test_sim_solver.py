@@ -88,6 +88,10 @@ def test_world_of_a_batch_matches_it_simulated_alone():
         alone.step()
     np.testing.assert_allclose(batch.positions()[1], alone.positions()[0], atol=1e-6)
     np.testing.assert_allclose(batch.tool_force()[1], alone.tool_force()[0], rtol=1e-4, atol=1e-6)
+    for frame in ("head", "world"):  # some worlds only: the same values, bit for bit
+        assert np.array_equal(batch.positions(frame, worlds=[2, 0]), batch.positions(frame)[[2, 0]])
+    with pytest.raises(ConfigError, match="worlds must lie in 0..2"):
+        batch.positions(worlds=[3])
 
 
 def test_a_paused_world_stands_still_and_resumes_where_it_stopped():

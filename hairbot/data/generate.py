@@ -569,11 +569,11 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
         out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
         if step not in record:
             continue
-        x = solver.positions("head")  # [W, S, N, 3]
+        worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
+        x = dict(zip(worlds, solver.positions("head", worlds)))
         sim_time += time.perf_counter() - clock
         for r in record[step]:
-            w = int(plan.state_world[r])
-            xw = x[w]
+            xw = x[int(plan.state_world[r])]
             finite = bool(np.isfinite(xw).all()) and float(np.abs(xw).max()) < DIVERGENCE_LIMIT_M
             out.valid[r] = finite
             out.displacement[r] = (xw - rest).astype(np.float16)

@@ -388,17 +388,29 @@ class HairSolver:
             raise SimulationDiverged(int(bad[0]), self.steps, f"{len(bad)} of {self.num_worlds} worlds")
 
     # ------------------------------------------------------------------------------------------ outputs
-    def positions(self, frame: str = "head") -> np.ndarray:
-        """[B, S, N, 3] m, in each world's head frame ("head") or the world frame ("world")."""
-        x = self.x.numpy().reshape(self.num_worlds, self.num_strands, self.num_vertices, 3).astype(np.float64)
+    def positions(self, frame: str = "head", worlds: Sequence[int] | None = None) -> np.ndarray:
+        """[B, S, N, 3] m, in each world's head frame ("head") or the world frame ("world"); `worlds` (indices)
+        copies and transforms only those, [len(worlds), S, N, 3] (at paper scale a world is 2.4 MB)."""
         if frame == "world":
             T = self.T_world_solver
         elif frame == "head":
             T = np.linalg.inv(_matrix(self.head_pose1.numpy().astype(np.float64)))  # T_head_solver
         else:
             raise ConfigError(f"frame must be 'head' or 'world', got {frame!r}")
-        R, t = T[:, :3, :3], T[:, :3, 3]
-        return (np.einsum("wij,wsnj->wsni", R, x) + t[:, None, None]).astype(np.float32)
+        shape = (self.num_strands, self.num_vertices, 3)
+        if worlds is None:
+            worlds = range(self.num_worlds)
+            x = self.x.numpy().reshape(self.num_worlds, *shape)
+        else:
+            worlds = [int(w) for w in worlds]
+            if not all(0 <= w < self.num_worlds for w in worlds):
+                raise ConfigError(f"worlds must lie in 0..{self.num_worlds - 1}, got {worlds}")
+            per = self.num_strands * self.num_vertices
+            x = np.zeros((len(worlds), *shape), np.float32)
+            for k, w in enumerate(worlds):
+                x[k] = self.x[w * per:(w + 1) * per].numpy().reshape(shape)
+        R, t = T[list(worlds), :3, :3], T[list(worlds), :3, 3]
+        return (np.einsum("wij,wsnj->wsni", R, x.astype(np.float64)) + t[:, None, None]).astype(np.float32)
 
     def T_world_head(self) -> np.ndarray:
         """[B, 4, 4] current head poses (world frame)."""
