@@ -562,7 +562,7 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
 
     clock = time.perf_counter()
     solver = unit_solver(config, plan, hair, device)
-    sim_time = 0.0
+    sim_time = record_time = 0.0
     for step, diverged in step_unit(solver, plan):
         if diverged is not None:
             out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
@@ -572,6 +572,7 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
         worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
         x = dict(zip(worlds, solver.positions("head", worlds)))
         sim_time += time.perf_counter() - clock
+        clock, voxelized = time.perf_counter(), voxelizer.seconds
         for r in record[step]:
             xw = x[int(plan.state_world[r])]
             finite = bool(np.isfinite(xw).all()) and float(np.abs(xw).max()) < DIVERGENCE_LIMIT_M
@@ -585,10 +586,12 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
                 out.stretch[r] = out.penetration[r] = np.inf
             if on_transitions is not None and ends_at[r]:
                 on_transitions(int(ends_at[r]))
+        record_time += time.perf_counter() - clock - (voxelizer.seconds - voxelized)
         clock = time.perf_counter()
     sim_time += time.perf_counter() - clock
     voxelizer.flush()
-    timings["simulate"] = sim_time  # stepping only: recording the states is not in it
+    timings["simulate"] = sim_time  # stepping, and copying the recorded states off the device
+    timings["record"] = record_time  # the states' checks (stretch, head penetration) and displacements
     timings["voxelize"] = voxelizer.seconds
     return out
 
