@@ -43,6 +43,8 @@ def test_rejects_bad_input_with_clear_errors():
         HairSolver(hair[..., :2], config(), device="cpu")
     with pytest.raises(HairInputError, match="one twist gap or 2"):
         HairSolver(np.stack([hair, hair]), config(), twist_gap=[10, 12, 14], device="cpu")
+    with pytest.raises(ConfigError, match="solve_registers must be None or in 32..255, got 8"):
+        HairSolver(hair, config(), device="cpu", solve_registers=8)
     solver = HairSolver(hair, config(), device="cpu")
     with pytest.raises(HairInputError, match="non-finite"):
         solver.set_tool([0.0, np.inf, 0.0], [0.0, 0.0, 1.0])
@@ -174,16 +176,17 @@ def test_comb_sweep_moves_the_upper_hair():
 
 
 @pytest.mark.cuda
-@pytest.mark.parametrize("lanes", [None, 96])
+@pytest.mark.parametrize("lanes, registers", [(None, None), (96, None), (None, 64)])
 @pytest.mark.parametrize("gravity", ["always", "scheduled"])
-def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, gravity):
+def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers, gravity):
     # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
-    # Scheduled gravity: the strands the comb misses sleep (whole blocks return early on CUDA).
+    # Scheduled gravity: the strands the comb misses sleep (whole blocks return early on CUDA). A register
+    # cap spills to local memory: the same arithmetic.
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
     cfg = config() if gravity == "always" else scheduled()
     finals = []
-    for device, lanes_per_strand in (("cpu", None), ("cuda:0", lanes)):
-        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand)
+    for device, lanes_per_strand, cap in (("cpu", None, None), ("cuda:0", lanes, registers)):
+        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand, solve_registers=cap)
         comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
         if gravity == "scheduled":

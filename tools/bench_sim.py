@@ -36,7 +36,7 @@ three multipliers written+read; contact record written+read. (The contact grid's
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
-                cells: int | None, threads: int | None, spacing: float | None) -> HairSolver:
+                cells: int | None, threads: int | None, spacing: float | None, registers: int | None) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if spacing is not None:
         cfg = cfg.replace(contact_spacing=spacing)
@@ -45,7 +45,8 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
-                      lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads)
+                      lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads,
+                      solve_registers=registers)
 
 
 def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
@@ -88,6 +89,9 @@ def main() -> None:
                              "hair); e.g. 150 for hair that mostly moves, as in a dataset rollout")
     parser.add_argument("--lanes", type=int, nargs="+", default=[None],
                         help="CUDA threads per strand to compare (default: the solver's choice)")
+    parser.add_argument("--solve-registers", type=int, nargs="+", default=[0],
+                        help="caps on the strand solve's CUDA registers per thread to compare (0: the compiler's "
+                             "choice; HairSolver.solve_registers)")
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
                         help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
@@ -104,12 +108,13 @@ def main() -> None:
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing) for w in args.worlds
-               for lanes in (args.lanes if device.is_cuda else [None]) for sleep in args.sleep
+    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None) for w in args.worlds
+               for lanes in (args.lanes if device.is_cuda else [None])
+               for regs in (args.solve_registers if device.is_cuda else [0]) for sleep in args.sleep
                for cells in args.contact_cells for threads in args.contact_threads
                for spacing in args.contact_spacing for g in ([True, False] if device.is_cuda else [False])]
-    for worlds, use_graph, lanes, sleep, cells, threads, spacing in configs:
-        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing)
+    for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers in configs:
+        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers)
         sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
@@ -117,6 +122,7 @@ def main() -> None:
             "worlds": worlds,
             "graph": use_graph,
             "lanes_per_strand": solver.lanes_per_strand,
+            "solve_registers": solver.solve_registers,
             "sleep_at_rest": sleep,
             "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
             "contact_threads": solver.contact_threads,
@@ -138,6 +144,7 @@ def main() -> None:
         rows.append(row)
         print(
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
+            f"regs={solver.solve_registers or 'auto'} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
             f"threads={solver.contact_threads} spacing={cfg.contact_spacing:g} ({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "

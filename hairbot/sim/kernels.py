@@ -781,12 +781,14 @@ def update_velocity(
 
 
 @functools.cache
-def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
+def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int | None = None) -> wp.Kernel:
     """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants).
 
     `fast_math` (the solver sets it on CUDA) compiles approximate division and square root: on an H100 it
     halved this kernel's time at paper scale (BENCHMARKS.md). The CPU keeps IEEE arithmetic, so its results
-    stay reproducible to the bit across versions of this code."""
+    stay reproducible to the bit across versions of this code. `max_registers` caps the CUDA registers per
+    thread (None: the compiler's choice, 128 on sm_90, which allows 16 one-warp blocks per SM; a lower cap
+    buys occupancy with spills to local memory: 96 -> 120 B, 80 -> 208 B, 64 -> 264 B per thread)."""
     N = num_vertices
 
     @wp.func_native(SHARED_TILE_VIEW)
@@ -795,7 +797,8 @@ def solve_strands(num_vertices: int, fast_math: bool = False) -> wp.Kernel:
     @wp.func_native(SHARED_TILE_VIEW)
     def view(t: wp.tile(dtype=float, shape=(N,))) -> wp.array(dtype=float): ...  # noqa: F811 (overload)
 
-    @wp.kernel(module="unique", enable_backward=False, module_options={"fast_math": fast_math})
+    @wp.kernel(module="unique", enable_backward=False, module_options={"fast_math": fast_math},
+               cuda_max_registers=max_registers)
     def solve_strands(
         x: wp.array(dtype=wp.vec3),
         x_start: wp.array(dtype=wp.vec3),

@@ -110,6 +110,8 @@ class HairSolver:
     rest angles and root anchors come from it). twist_gap: one int or one per world, given for the paper's
     100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
     lanes_per_strand: CUDA threads that solve one strand (default 32, one warp).
+    solve_registers: cap on the CUDA registers per thread of the strand solve (None: the compiler's choice;
+    see `kernels.solve_strands`); no effect on the CPU.
     contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
     see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
     picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
@@ -128,6 +130,7 @@ class HairSolver:
         T_world_head: np.ndarray | None = None,
         use_graph: bool | None = None,
         lanes_per_strand: int | None = None,
+        solve_registers: int | None = None,
         contact_cells_per_reach: int | None = None,
         contact_threads: int | None = None,
     ):
@@ -249,6 +252,9 @@ class HairSolver:
             self.lanes_per_strand = lanes_per_strand or 32
             if not 1 <= self.lanes_per_strand <= 1024:
                 raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
+        if solve_registers is not None and not 32 <= solve_registers <= 255:
+            raise ConfigError(f"solve_registers must be None or in 32..255, got {solve_registers}")
+        self.solve_registers = solve_registers if self.device.is_cuda else None
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
         self.contact_threads = contact_threads or (rows if self.device.is_cuda else 1)
         if not 1 <= self.contact_threads <= rows:
@@ -342,7 +348,7 @@ class HairSolver:
         dev = self.device
         self.tool_impulse.zero_()
         lanes = self.lanes_per_strand
-        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda)
+        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda, max_registers=self.solve_registers)
 
         def launch(kernel, dim, *inputs):
             wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
