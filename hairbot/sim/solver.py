@@ -310,8 +310,9 @@ class HairSolver:
 
     def set_paused(self, paused: bool | np.ndarray) -> None:
         """Pause worlds ([B] bool, or one bool for all): a paused world's time stands still while the others
-        step (positions, velocities and gravity flags kept, no comb force), and costs next to nothing: a
-        batch whose worlds finish at different times stops simulating the finished ones. Its head and comb
+        step (positions, velocities and gravity flags kept, no comb force), and costs little (its kernels
+        return at once; its contact particles are still sorted into the grid): a batch whose worlds finish at
+        different times stops simulating the finished ones. Its head and comb
         should not move while it is paused (its roots would jump to the new head pose on resuming)."""
         flags = np.broadcast_to(np.asarray(paused, dtype=bool), (self.num_worlds,))
         if not np.array_equal(flags, self._paused_host):
