@@ -3,11 +3,12 @@
 # slow one cannot starve the rest, and each writes its JSON as soon as it has it.
 #
 #   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE [STEP ...]]   # DEVICE defaults to cuda:0; STEPs: some of
-#                                                                # sim cuda_tests metrics scene datagen (all)
+#                # sim cuda_tests metrics scene datagen (the default set), sim_moving rollout (on request)
 #
-# The limits add up to 720 s, more than one 10-minute device call: run `sim cuda_tests metrics scene` (390 s)
-# and `datagen` (330 s: a warm-up stroke, then 32 strokes of ~2,000 scene steps at paper scale) as two calls
-# on the warm machine. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth
+# The default limits add up to 720 s, more than one 10-minute device call: run `sim cuda_tests metrics scene`
+# (390 s) and `datagen` (330 s: a warm-up stroke, then 32 strokes at paper scale) as two calls on the warm
+# machine; `sim_moving` (the solver with most of the hair moving, register caps compared; 300 s) and
+# `rollout` (where a 32-world dataset unit's time goes; 300 s) as one call each. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth
 # dynamics in ~10 s.
 set -u
 out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
@@ -27,5 +28,9 @@ step cuda_tests 90 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim
 step metrics 60 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
     --json "$out/bench_metrics.json"
 step scene 120 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"
+step sim_moving 300 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 32 --steps 5 \
+    --from-step 150 --solve-registers 0 96 80 64 --json "$out/bench_sim_moving.json"
+step rollout 300 "$py" tools/profile_rollout.py --device "$device" --preset paper --worlds 32 --at 100 300 500 \
+    --json "$out/profile_rollout.json"
 step datagen 330 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
     --motions 32 --progress --json "$out/bench_datagen.json"
