@@ -63,6 +63,9 @@ def main() -> None:
     except ConfigError as exc:
         parser.error(str(exc))
     hair, strokes, plan = sample_unit(config, work_units(config)[0])
+    outside = [k for k in args.at if not 2 <= k <= plan.steps]
+    if outside:
+        parser.error(f"--at {outside}: the unit runs steps 1-{plan.steps}, and step 1 (compiling) is not timed")
     solver = unit_solver(config, plan, hair, args.device)
     last_step = plan.world_steps
     print(f"{args.preset} on {args.device}: {config.strands} x {config.vertices} strands of {args.style}, "
