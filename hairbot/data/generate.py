@@ -11,7 +11,8 @@ strokes come from a generator seeded by (seed, crc32(style), unit index), so a u
 nothing else: not on the other styles, the shard assignment, or what ran before it in the process.
 
 In a unit, each world combs its strokes one after another (the hair is not reset between them, so later
-strokes start from messed states). A stroke's tool track (`hairbot.data.strokes`) is split in time into
+strokes start from messed states); a world that has recorded its last state pauses (`HairSolver.set_paused`)
+while the others finish. A stroke's tool track (`hairbot.data.strokes`) is split in time into
 `segments` equal sub-motions; the last one also holds `settle_s` of rest after the comb has left. The states at
 the segment boundaries are recorded, and every run of 1..`max_span` consecutive segments is a candidate
 transition (state before, sub-motion, state after): 4 segments, span 4 -> 10 candidates per stroke.
