@@ -51,14 +51,12 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
 
 def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
     """Seconds per step with the comb in the hair, the step at which it first met the hair, and the first
-    timed step: the warm-up
-    (compile, graph capture) runs the stroke until the comb carries a load and to `from_step`, then `steps`
-    are timed."""
+    timed step: the warm-up (compile, graph capture) runs the stroke until the comb carries a load and to
+    `from_step`, then `steps` are timed."""
     stroke = demo_stroke(solver.head)
     tip, axis, _ = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, teleport=True)
     k = 0
-    contact = False
     first_contact = None
     while k < max(3, from_step) or (first_contact is None and (k + 1) * solver.config.dt < stroke.duration_s):
         k += 1

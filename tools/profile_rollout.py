@@ -19,7 +19,6 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
 import warp as wp
 
 from hairbot.data import preset_config, work_units
@@ -62,7 +61,7 @@ def main() -> None:
                                **overrides)
     except ConfigError as exc:
         parser.error(str(exc))
-    hair, strokes, plan = sample_unit(config, work_units(config)[0])
+    hair, _, plan = sample_unit(config, work_units(config)[0])
     outside = [k for k in args.at if not 2 <= k <= plan.steps]
     if outside:
         parser.error(f"--at {outside}: the unit runs steps 1-{plan.steps}, and step 1 (compiling) is not timed")
@@ -73,12 +72,11 @@ def main() -> None:
           f"{int(last_step.sum())} world-steps simulated")
 
     timeline, kernels = [], {}
-    window, window_start = 0.0, 1
+    window, window_start = 0.0, 2
     for step, _ in step_unit(solver, plan):
         if step == 1:  # compiling and the graph capture are not the rollout's
             wp.synchronize_device(solver.device)
             clock = time.perf_counter()
-            window_start = 2
             continue
         wp.synchronize_device(solver.device)
         now = time.perf_counter()
@@ -100,7 +98,7 @@ def main() -> None:
         clock = time.perf_counter()
 
     total_ms = sum(r["ms_per_step"] * (r["steps"][1] - r["steps"][0] + 1) for r in timeline)
-    world_steps = int(np.minimum(last_step, plan.steps).sum()) - plan.worlds  # step 1 untimed
+    world_steps = int(last_step.sum()) - plan.worlds  # step 1 untimed
     print(f"  {total_ms / 1e3:.1f} s for steps 2-{plan.steps}: {1e3 * world_steps / total_ms:.1f} world-steps/s")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -312,8 +312,8 @@ class HairSolver:
         """Pause worlds ([B] bool, or one bool for all): a paused world's time stands still while the others
         step (positions, velocities and gravity flags kept, no comb force), and costs little (its kernels
         return at once; its contact particles are still sorted into the grid): a batch whose worlds finish at
-        different times stops simulating the finished ones. Its head and comb
-        should not move while it is paused (its roots would jump to the new head pose on resuming)."""
+        different times stops simulating the finished ones. Its head and comb should not move while it is
+        paused (its roots would jump to the new head pose on resuming)."""
         flags = np.broadcast_to(np.asarray(paused, dtype=bool), (self.num_worlds,))
         if not np.array_equal(flags, self._paused_host):
             self.paused.assign(flags.astype(np.int32))
@@ -406,17 +406,17 @@ class HairSolver:
             raise ConfigError(f"frame must be 'head' or 'world', got {frame!r}")
         shape = (self.num_strands, self.num_vertices, 3)
         if worlds is None:
-            worlds = range(self.num_worlds)
+            index = list(range(self.num_worlds))
             x = self.x.numpy().reshape(self.num_worlds, *shape)
         else:
-            worlds = [int(w) for w in worlds]
-            if not all(0 <= w < self.num_worlds for w in worlds):
-                raise ConfigError(f"worlds must lie in 0..{self.num_worlds - 1}, got {worlds}")
+            index = [int(w) for w in worlds]
+            if not all(0 <= w < self.num_worlds for w in index):
+                raise ConfigError(f"worlds must lie in 0..{self.num_worlds - 1}, got {index}")
             per = self.num_strands * self.num_vertices
-            x = np.zeros((len(worlds), *shape), np.float32)
-            for k, w in enumerate(worlds):
+            x = np.zeros((len(index), *shape), np.float32)
+            for k, w in enumerate(index):
                 x[k] = self.x[w * per:(w + 1) * per].numpy().reshape(shape)
-        R, t = T[list(worlds), :3, :3], T[list(worlds), :3, 3]
+        R, t = T[index, :3, :3], T[index, :3, 3]
         return (np.einsum("wij,wsnj->wsni", R, x.astype(np.float64)) + t[:, None, None]).astype(np.float32)
 
     def T_world_head(self) -> np.ndarray:
