@@ -661,10 +661,28 @@ def angle_phase(
     lanes: int,
     num_vertices: int,
 ):
-    """Bending (gap 1) or twist (the strand's gap k) angle constraints of one colour."""
-    for i in range(gap + lane, num_vertices - gap, lanes):
-        if (i // gap) % 3 == color:
-            project_angle(x, inv_mass, i - gap, i, i + gap, rest_angle[i], lam, i, alpha, relax)
+    """Bending (gap 1) or twist (the strand's gap k) angle constraints of one colour: the centres i in
+    [gap, N - gap) of the gap-long blocks i // gap = colour (mod 3). The colour's j-th constraint goes to lane
+    j % lanes, so no lane idles while another has two (a lane striding over every centre and skipping the
+    other colours' kept a warp busy for three constraints' time per colour). In increasing i, as before."""
+    block = color
+    if color == 0:
+        block = 3  # block 0 holds no centre: i - gap would precede the root
+    # Constraint j of the colour sits at offset j % gap of the colour's (j // gap)-th block; stepping j by
+    # `lanes` steps the offset by lanes % gap and the block by 3 (lanes // gap), plus a carry.
+    block += 3 * (lane // gap)
+    offset = lane % gap
+    block_step = 3 * (lanes // gap)
+    offset_step = lanes % gap
+    i = block * gap + offset
+    while i < num_vertices - gap:
+        project_angle(x, inv_mass, i - gap, i, i + gap, rest_angle[i], lam, i, alpha, relax)
+        block += block_step
+        offset += offset_step
+        if offset >= gap:
+            offset -= gap
+            block += 3
+        i = block * gap + offset
 
 
 @wp.func
