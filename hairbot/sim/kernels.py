@@ -392,6 +392,25 @@ def tool_slack(xs: wp.vec3, tool: ToolCollider, tip0: wp.vec3, axis0: wp.vec3, t
 
 
 @wp.func
+def comb_margin(xp: wp.vec3, xs: wp.vec3, slack: float) -> float:
+    """A lower bound on how much farther than contact distance particle xp (xs at the substep start, its
+    `tool_slack`) is from the comb's core in its end pose; negative: no bound. The core lies at least
+    clear = slack + SLACK_ROUNDING beyond contact distance from xs, and xp is |xp - xs| nearer at most."""
+    if slack < 0.0:
+        return -1.0
+    return slack - wp.length(xp - xs)
+
+
+@wp.func
+def segment_clear_of_comb(margin_i: float, margin_j: float, length: float) -> bool:
+    """Whether a segment of this length whose end points have these `comb_margin`s cannot reach the comb's
+    core: a point at fraction s of it is s * length from one end and (1 - s) * length from the other, so its
+    distance from the core is at least the mean of the ends' distances minus half the length. The bound
+    keeps 2 SLACK_ROUNDING of the margins for the rounding of this test."""
+    return margin_i >= 0.0 and margin_j >= 0.0 and margin_i + margin_j > length
+
+
+@wp.func
 def tool_velocity(c: wp.vec3, tip0: wp.vec3, axis0: wp.vec3, tip1: wp.vec3, axis1: wp.vec3, inv_dt: float):
     """Velocity of the comb's core point c over the substep."""
     s_axial = wp.dot(c - tip1, axis1)
@@ -865,6 +884,9 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         lam_stretch = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
         lam_bend = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
         lam_twist = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        # Each vertex's `comb_margin` after its particle contacts: segments whose ends are clear skip the
+        # segment test (most of a moving strand is centimetres from the comb).
+        margin_s = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
         active = tool_active[w] != 0
         gap = gap_of_strand[g]
         inv_dt = 1.0 / params.dt
@@ -903,11 +925,16 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
                     if active:
                         collide_tool_particle(x_s, x_start_s, i, tool, tip0, axis0, tip1, axis1, params.radius,
                                               inv_dt, rec, p)
+                if active:
+                    margin_s[i] = comb_margin(x_s[i], x_start_s[i], tool.slack[p])
             strand_barrier()
             if active:  # strand segments against the comb's core, so the comb cannot pass between two vertices
                 for color in range(2):
                     for i in range(color + 2 * lane, N - 1, 2 * lanes):
-                        collide_tool_segment(x_s, inv_mass_s, i, i + 1, tool, tip1, axis1, params.radius)
+                        if not segment_clear_of_comb(margin_s[i], margin_s[i + 1], wp.length(x_s[i + 1] - x_s[i])):
+                            if collide_tool_segment(x_s, inv_mass_s, i, i + 1, tool, tip1, axis1, params.radius):
+                                margin_s[i] = -1.0  # moved: the next colour's segments through them test
+                                margin_s[i + 1] = -1.0
                     strand_barrier()
         if params.inextensible != 0:
             if lane == 0:
