@@ -625,10 +625,14 @@ def strand_barrier():
     ...
 
 
-SHARED_TILE_VIEW = "return wp::array_t<typename tile_t::Type>(t.data.ptr, tile_t::Layout::Size);"
-"""A shared tile as an array over its storage. Phases index the strand's tiles through such views: a tile's
-own element assignment ends in a block barrier, which lanes in divergent branches (contacts, early outs)
-must not reach (undefined behaviour in CUDA)."""
+STRAND_SHARED_FLOATS = 14
+"""Floats per vertex of a strand's shared buffer: positions and substep-start positions (3 each), inverse
+mass, three rest values, three multipliers, comb margin."""
+SHARED_FLOAT_VIEW = "return wp::array_t<float>(t.data.ptr + first, n);"
+SHARED_VEC3_VIEW = "return wp::array_t<wp::vec3>(reinterpret_cast<wp::vec3*>(t.data.ptr + first), n);"
+"""n elements of a shared float tile's storage from float `first` on, as an array. Phases index the strand's
+buffer through such views: a tile's own element assignment ends in a block barrier, which lanes in divergent
+branches (contacts, early outs) must not reach (undefined behaviour in CUDA)."""
 
 
 @wp.struct
@@ -824,15 +828,19 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
     `fast_math` (the solver sets it on CUDA) compiles approximate division and square root: on an H100 it
     halved this kernel's time at paper scale (BENCHMARKS.md). The CPU keeps IEEE arithmetic, so its results
     stay reproducible to the bit across versions of this code. `max_registers` caps the CUDA registers per
-    thread (None: the compiler's choice, 128 on sm_90, which allows 16 one-warp blocks per SM; a lower cap
-    buys occupancy with spills to local memory: 96 -> 120 B, 80 -> 208 B, 64 -> 264 B per thread)."""
+    thread (None: the compiler's choice, 120 on sm_90 (NVRTC, N = 100), which allows 17 one-warp blocks per
+    SM; a lower cap buys occupancy with spills to local memory: 96 -> 80 B, 80 -> 144 B, 64 -> 232 B per
+    thread, most in the follow-the-leader sweep, which alone needs 14 registers more than the rest)."""
     N = num_vertices
+    M = STRAND_SHARED_FLOATS * N
 
-    @wp.func_native(SHARED_TILE_VIEW)
-    def view(t: wp.tile(dtype=wp.vec3, shape=(N,))) -> wp.array(dtype=wp.vec3): ...
+    @wp.func_native(SHARED_VEC3_VIEW)
+    def vec3_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int
+                  ) -> wp.array(dtype=wp.vec3): ...
 
-    @wp.func_native(SHARED_TILE_VIEW)
-    def view(t: wp.tile(dtype=float, shape=(N,))) -> wp.array(dtype=float): ...  # noqa: F811 (overload)
+    @wp.func_native(SHARED_FLOAT_VIEW)
+    def float_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int
+                   ) -> wp.array(dtype=float): ...
 
     @wp.kernel(module="unique", enable_backward=False, module_options={"fast_math": fast_math},
                cuda_max_registers=max_registers)
@@ -872,21 +880,29 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         if paused[w] != 0 or (params.sleep_at_rest != 0 and resting[g] != 0 and awake[g] == 0):
             return  # the whole block: g is the block's strand
         base = g * N
-        # "_s": the strand's copy in shared memory, indexed by vertex. Only the positions go back.
-        x_tile = wp.tile_load(x, shape=(N,), offset=(base,), storage="shared")
-        x_s = view(x_tile)
-        x_start_s = view(wp.tile_load(x_start, shape=(N,), offset=(base,), storage="shared"))
-        inv_mass_s = view(wp.tile_load(inv_mass, shape=(N,), offset=(base,), storage="shared"))
-        rest_length_s = view(wp.tile_load(rest_length, shape=(N,), offset=(base,), storage="shared"))
-        rest_bend_s = view(wp.tile_load(rest_bend, shape=(N,), offset=(base,), storage="shared"))
-        rest_twist_s = view(wp.tile_load(rest_twist, shape=(N,), offset=(base,), storage="shared"))
+        # "_s": the strand's copy in shared memory, indexed by vertex, all in one zeroed buffer (one base
+        # address for every view). Only the positions go back.
+        shared = wp.tile_zeros(shape=(M,), dtype=float, storage="shared")
+        x_s = vec3_view(shared, 0, N)
+        x_start_s = vec3_view(shared, 3 * N, N)
+        inv_mass_s = float_view(shared, 6 * N, N)
+        rest_length_s = float_view(shared, 7 * N, N)
+        rest_bend_s = float_view(shared, 8 * N, N)
+        rest_twist_s = float_view(shared, 9 * N, N)
         # The multipliers live one substep: they start at zero and never leave the block.
-        lam_stretch = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
-        lam_bend = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
-        lam_twist = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        lam_stretch = float_view(shared, 10 * N, N)
+        lam_bend = float_view(shared, 11 * N, N)
+        lam_twist = float_view(shared, 12 * N, N)
         # Each vertex's `comb_margin` after its particle contacts: segments whose ends are clear skip the
         # segment test (most of a moving strand is centimetres from the comb).
-        margin_s = view(wp.tile_zeros(shape=(N,), dtype=float, storage="shared"))
+        margin_s = float_view(shared, 13 * N, N)
+        for i in range(lane, N, lanes):
+            x_s[i] = x[base + i]
+            x_start_s[i] = x_start[base + i]
+            inv_mass_s[i] = inv_mass[base + i]
+            rest_length_s[i] = rest_length[base + i]
+            rest_bend_s[i] = rest_bend[base + i]
+            rest_twist_s[i] = rest_twist[base + i]
         active = tool_active[w] != 0
         gap = gap_of_strand[g]
         inv_dt = 1.0 / params.dt
@@ -950,7 +966,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
                             params.mass_scale, rest_speed)
             if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
                 resting[g] = 0
-        wp.tile_store(x, x_tile, offset=(base,))
+            x[base + i] = x_s[i]
 
     return solve_strands
 
