@@ -101,6 +101,9 @@ def main() -> None:
     parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
                         help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
                              "the preset's)")
+    parser.add_argument("--graph", choices=["on", "off"], nargs="+", default=["on", "off"],
+                        help="CUDA graph capture of the step (both: compare in one run; per-kernel times come from "
+                             "the 'off' rows)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -110,7 +113,7 @@ def main() -> None:
                for lanes in (args.lanes if device.is_cuda else [None])
                for regs in (args.solve_registers if device.is_cuda else [0]) for sleep in args.sleep
                for cells in args.contact_cells for threads in args.contact_threads
-               for spacing in args.contact_spacing for g in ([True, False] if device.is_cuda else [False])]
+               for spacing in args.contact_spacing for g in ([mode == "on" for mode in args.graph] if device.is_cuda else [False])]
     for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers in configs:
         solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers)
         sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)
