@@ -17,6 +17,7 @@ from hairbot.state import (
     SegmentConfig,
     canonical_sign,
     downsample_points,
+    sample_strand_points,
     grid_to_points,
     orientation_from_unit_cube,
     orientation_to_unit_cube,
@@ -190,6 +191,22 @@ def test_downsample_is_seeded_subset():
     assert not np.array_equal(a[0], c[0])
     assert len(np.unique(a[0], axis=0)) == 100 and np.isin(a[0], xyz).all()
     assert downsample_points(xyz, dirs, 1000)[0] is xyz
+
+
+def test_sampled_strand_points_equal_the_dense_cloud_down_sampled(style):
+    """sample_strand_points builds only the kept points: the same values and order as densifying every point
+    and down-sampling, for the same random stream; with no more points than asked for, all of them."""
+    strands = np.array(style[:200])
+    strands[3, 5] = strands[3, 4]  # a zero-length segment gives no points
+    xyz, dirs = strands_to_points(strands)
+    for count in (1, 1000, len(xyz), len(xyz) + 1):
+        expected = downsample_points(xyz, dirs, count, np.random.default_rng([7, count]))
+        got = sample_strand_points(strands, count, np.random.default_rng([7, count]))
+        for e, g in zip(expected, got):
+            assert e.dtype == g.dtype == np.float32
+            np.testing.assert_array_equal(e, g)
+    with pytest.raises(ConfigError, match="count"):
+        sample_strand_points(strands, 0)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -89,7 +89,7 @@ from hairbot.sim.demo import PRESET_SIZES
 from hairbot.sim.solver import DIVERGENCE_LIMIT_M
 from hairbot.state.grid import GridConfig
 from hairbot.state.motion import distance_to_tool_path
-from hairbot.state.points import VOXEL_POINTS, downsample_points, strands_to_points
+from hairbot.state.points import VOXEL_POINTS, sample_strand_points
 from hairbot.state.voxelize import voxelize_points_torch
 from hairbot.stroke import Stroke
 
@@ -610,8 +610,7 @@ class _Voxelizer:
 
     def add(self, row: int, positions: np.ndarray) -> None:
         clock = time.perf_counter()
-        xyz, dirs = strands_to_points(positions)
-        xyz, dirs = downsample_points(xyz, dirs, self.config.voxel_points, self.unit.rng(self.config.seed, 1, row))
+        xyz, dirs = sample_strand_points(positions, self.config.voxel_points, self.unit.rng(self.config.seed, 1, row))
         self.rows.append(row)
         self.points.append((xyz, dirs))
         self.seconds += time.perf_counter() - clock

@@ -21,6 +21,7 @@ from hairbot.state.points import (
     VOXEL_POINTS,
     downsample_points,
     grid_to_points,
+    sample_strand_points,
     strands_to_points,
 )
 from hairbot.state.segments import SegmentConfig, Segments, trace_point_segments, trace_segments
@@ -43,6 +44,7 @@ __all__ = [
     "motion_map_from_poses",
     "orientation_from_unit_cube",
     "orientation_to_unit_cube",
+    "sample_strand_points",
     "strands_to_points",
     "trace_point_segments",
     "trace_segments",

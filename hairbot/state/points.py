@@ -31,25 +31,8 @@ def strands_to_points(positions: np.ndarray, spacing_m: float = DENSE_SPACING_M)
 
     positions [S, N, 3] m -> (xyz [P, 3] float32 m, dirs [P, 3] float32 unit).
     """
-    p = np.asarray(positions, dtype=np.float64)
-    if p.ndim != 3 or p.shape[-1] != 3 or p.shape[1] < 2:
-        raise ConfigError(f"strands_to_points: expected positions [S, N>=2, 3], received shape {p.shape}")
-    if not np.isfinite(p).all():
-        raise ConfigError("strands_to_points: positions hold non-finite values")
-    if not spacing_m > 0:
-        raise ConfigError(f"strands_to_points: expected spacing_m > 0, received {spacing_m}")
-    start = p[:, :-1].reshape(-1, 3)  # [S*(N-1), 3]
-    delta = (p[:, 1:] - p[:, :-1]).reshape(-1, 3)
-    length = np.linalg.norm(delta, axis=-1)
-    keep = length > 1e-9
-    start, delta, length = start[keep], delta[keep], length[keep]
-    count = np.maximum(np.ceil(length / spacing_m).astype(np.int64), 1)  # points per segment
-    seg = np.repeat(np.arange(len(count)), count)
-    first = np.concatenate([[0], np.cumsum(count)[:-1]])
-    frac = (np.arange(len(seg)) - first[seg] + 0.5) / count[seg]  # centre of each sub-interval, in (0, 1)
-    xyz = start[seg] + frac[:, None] * delta[seg]
-    dirs = (delta / length[:, None])[seg]
-    return xyz.astype(np.float32), dirs.astype(np.float32)
+    segments = _DenseSegments(positions, spacing_m)
+    return segments.points(np.arange(segments.total))
 
 
 def downsample_points(
@@ -60,13 +43,62 @@ def downsample_points(
     xyz, dirs = np.asarray(xyz), np.asarray(dirs)
     if xyz.ndim != 2 or xyz.shape[-1] != 3 or dirs.shape != xyz.shape:
         raise ConfigError(f"downsample_points: expected xyz and dirs [P, 3], received {xyz.shape} and {dirs.shape}")
+    pick = _subset(len(xyz), count, seed)
+    if pick is None:
+        return xyz, dirs
+    return xyz[pick], dirs[pick]
+
+
+def sample_strand_points(
+    positions: np.ndarray, count: int, seed: Seed = 0, spacing_m: float = DENSE_SPACING_M
+) -> tuple[np.ndarray, np.ndarray]:
+    """`downsample_points(*strands_to_points(positions, spacing_m), count, seed)`, bit for bit, without building
+    the dense cloud: the subset is drawn over the dense points' indices and only its points are made. A
+    paper-scale state densifies to ~800K points for the 50K kept (150 ms a state on a 2-core CPU, 8 % of a
+    GPU dataset unit's time)."""
+    segments = _DenseSegments(positions, spacing_m)
+    pick = _subset(segments.total, count, seed)
+    return segments.points(np.arange(segments.total) if pick is None else pick)
+
+
+def _subset(total: int, count: int, seed: Seed) -> np.ndarray | None:
+    """Sorted indices of a uniform random `count`-subset of range(total); None when total <= count (keep all)."""
     if count < 1:
         raise ConfigError(f"downsample_points: expected count >= 1, received {count}")
-    if len(xyz) <= count:
-        return xyz, dirs
+    if total <= count:
+        return None
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    pick = np.sort(rng.choice(len(xyz), size=count, replace=False))
-    return xyz[pick], dirs[pick]
+    return np.sort(rng.choice(total, size=count, replace=False))
+
+
+class _DenseSegments:
+    """The non-degenerate segments of strands [S, N, 3] and how many dense points each gets (`strands_to_points`);
+    `points(index)` makes the dense points of the given indices."""
+
+    def __init__(self, positions: np.ndarray, spacing_m: float):
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim != 3 or p.shape[-1] != 3 or p.shape[1] < 2:
+            raise ConfigError(f"strands_to_points: expected positions [S, N>=2, 3], received shape {p.shape}")
+        if not np.isfinite(p).all():
+            raise ConfigError("strands_to_points: positions hold non-finite values")
+        if not spacing_m > 0:
+            raise ConfigError(f"strands_to_points: expected spacing_m > 0, received {spacing_m}")
+        start = p[:, :-1].reshape(-1, 3)  # [S*(N-1), 3]
+        delta = (p[:, 1:] - p[:, :-1]).reshape(-1, 3)
+        length = np.linalg.norm(delta, axis=-1)
+        keep = length > 1e-9
+        self.start, self.delta, self.length = start[keep], delta[keep], length[keep]
+        self.count = np.maximum(np.ceil(self.length / spacing_m).astype(np.int64), 1)  # points per segment
+        self.end = np.cumsum(self.count)  # one past each segment's last point
+        self.total = int(self.end[-1]) if len(self.end) else 0
+
+    def points(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        seg = np.searchsorted(self.end, index, side="right")
+        first = self.end[seg] - self.count[seg]
+        frac = (index - first + 0.5) / self.count[seg]  # centre of each sub-interval, in (0, 1)
+        xyz = self.start[seg] + frac[:, None] * self.delta[seg]
+        dirs = self.delta[seg] / self.length[seg, None]
+        return xyz.astype(np.float32), dirs.astype(np.float32)
 
 
 def grid_to_points(

@@ -20,7 +20,7 @@ import torch
 
 from hairbot.errors import ConfigError
 from hairbot.state.grid import GridConfig, HairState, canonical_sign
-from hairbot.state.points import DENSE_SPACING_M, VOXEL_POINTS, Seed, downsample_points, strands_to_points
+from hairbot.state.points import DENSE_SPACING_M, VOXEL_POINTS, Seed, sample_strand_points, strands_to_points
 
 # Upper-triangle entries of the symmetric 3x3 structure tensor, in the order they are accumulated.
 _ROWS = (0, 0, 0, 1, 1, 2)
@@ -173,7 +173,8 @@ def voxelize_strands(
 ) -> HairState:
     """Strands [S, N, 3] m -> numpy `HairState`, the paper's pipeline: densify (`strands_to_points`), down-sample
     to `num_points` (None: keep all), voxelize."""
-    xyz, dirs = strands_to_points(positions, spacing_m)
-    if num_points is not None:
-        xyz, dirs = downsample_points(xyz, dirs, num_points, seed)
+    if num_points is None:
+        xyz, dirs = strands_to_points(positions, spacing_m)
+    else:
+        xyz, dirs = sample_strand_points(positions, num_points, seed, spacing_m)
     return voxelize_points(xyz, dirs, grid)
