@@ -686,8 +686,9 @@ def angle_phase(
 ):
     """Bending (gap 1) or twist (the strand's gap k) angle constraints of one colour: the centres i in
     [gap, N - gap) of the gap-long blocks i // gap = colour (mod 3). The colour's j-th constraint goes to lane
-    j % lanes, so no lane idles while another has two (a lane striding over every centre and skipping the
-    other colours' kept a warp busy for three constraints' time per colour). In increasing i, as before."""
+    j % lanes, so the lanes share the colour evenly (a lane striding over every centre and skipping the other
+    colours' ones kept its warp busy for about three constraints' time per colour). A one-lane (CPU) block
+    takes them in increasing i."""
     block = color
     if color == 0:
         block = 3  # block 0 holds no centre: i - gap would precede the root
