@@ -561,18 +561,10 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
     for r in range(1, M):
         record.setdefault(int(plan.state_step[r]), []).append(r)
 
-    clock = time.perf_counter()
-    solver = unit_solver(config, plan, hair, device)
-    sim_time = record_time = 0.0
-    for step, diverged in step_unit(solver, plan):
-        if diverged is not None:
-            out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
-        out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
-        if step not in record:
-            continue
-        worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
-        x = dict(zip(worlds, solver.positions("head", worlds)))
-        sim_time += time.perf_counter() - clock
+    record_time = 0.0
+
+    def record_states(step: int, x: dict[int, np.ndarray]) -> None:
+        nonlocal record_time
         clock, voxelized = time.perf_counter(), voxelizer.seconds
         for r in record[step]:
             xw = x[int(plan.state_world[r])]
@@ -588,9 +580,26 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
             if on_transitions is not None and ends_at[r]:
                 on_transitions(int(ends_at[r]))
         record_time += time.perf_counter() - clock - (voxelizer.seconds - voxelized)
-        clock = time.perf_counter()
-    sim_time += time.perf_counter() - clock
+
+    clock, voxelized = time.perf_counter(), voxelizer.seconds
+    solver = unit_solver(config, plan, hair, device)
+    pending: tuple[int, dict[int, np.ndarray]] | None = None  # a recorded step's states, not yet checked
+    for step, diverged in step_unit(solver, plan):
+        # `step` is launched, not waited for: on a GPU the host checks and voxelizes the last recorded states
+        # while it runs (at paper scale ~0.1 s of host work a state, about one batched step).
+        if pending is not None:
+            record_states(*pending)
+            pending = None
+        if diverged is not None:
+            out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
+        out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
+        if step in record:
+            worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
+            pending = step, dict(zip(worlds, solver.positions("head", worlds)))
+    if pending is not None:
+        record_states(*pending)
     voxelizer.flush()
+    sim_time = time.perf_counter() - clock - record_time - (voxelizer.seconds - voxelized)
     timings["simulate"] = sim_time  # stepping, and copying the recorded states off the device
     timings["record"] = record_time  # the states' checks (stretch, head penetration) and displacements
     timings["voxelize"] = voxelizer.seconds
