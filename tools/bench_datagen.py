@@ -9,9 +9,11 @@
 Runs `hairbot.data.generate_dataset` on the given styles (default: one) into a temporary folder, or into
 `--out DIR` to keep the dataset (after a one-stroke warm-up run that loads the kernels), then reads the
 shards back for the simulated world-steps. Reports candidate and kept
-transitions per hour, world-steps per second of the batched solver, seconds per stage (stroke sampling with
-the robot checks, simulation, voxelization, writing), and the hours the paper's 10K kept training transitions
-would take at that rate. "kept" depends on the filters and, at small strand counts, mostly on how often a
+transitions per hour, seconds per stage (stroke sampling with the robot checks, simulation, the recorded
+states' checks, voxelization, writing), world-steps per second of the "simulate" stage, and the hours the
+paper's 10K kept training transitions would take at that rate. On a GPU the recorded states are checked and
+voxelized while the solver runs the next step, so "simulate" is the time the host waited on the solver beyond
+that work (and its world-steps/s more than the solver's own rate). "kept" depends on the filters and, at small strand counts, mostly on how often a
 sparse head of hair is missed by the comb (no_contact).
 """
 
