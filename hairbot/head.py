@@ -16,6 +16,7 @@ The mannequin is mirror-symmetric, so only names depend on it. Metres.
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from enum import IntEnum
@@ -128,6 +129,10 @@ def models_dir() -> Path:
     return Path(env) if env else Path(__file__).resolve().parents[1] / "models"
 
 
+SDF_BLOCK = 4
+"""Grid cells per axis of a block of `HeadModel.sdf_lower_bound`'s coarse grid (1 cm at the 2.5 mm voxel)."""
+
+
 @dataclass(frozen=True)
 class HeadModel:
     """Mesh, signed distance grid and regions of the mannequin head, in the head frame."""
@@ -187,6 +192,28 @@ class HeadModel:
                         * (f[..., 2] if dz else 1 - f[..., 2])
                     )
                     out += w * self.sdf_grid[i0[..., 0] + dx, i0[..., 1] + dy, i0[..., 2] + dz]
+        return out
+
+    def sdf_lower_bound(self, points: np.ndarray) -> np.ndarray:
+        """A value no greater than `sdf` at each point, from a coarse grid: the least node of the
+        SDF_BLOCK^3 cells around it (a trilinear value is a weighted mean of its cell's corners). [..., 3] -> [...].
+        Cheap (one lookup a point): most points are far from the head, and this bound settles them."""
+        g = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel
+        g = np.clip(g, 0.0, np.array(self.sdf_grid.shape) - 1.000001)  # as `sdf` does
+        block = np.floor(g).astype(np.int64) // SDF_BLOCK
+        return self._block_minima[block[..., 0], block[..., 1], block[..., 2]]
+
+    @functools.cached_property
+    def _block_minima(self) -> np.ndarray:
+        """Per block of SDF_BLOCK^3 grid cells, the least of the nodes of its cells (the block's nodes and the
+        next block's first ones)."""
+        out = self.sdf_grid
+        for axis in range(3):
+            nodes = out.shape[axis]
+            starts = np.arange(0, nodes - 1, SDF_BLOCK)
+            own = np.minimum.reduceat(out, starts, axis=axis)  # nodes start .. next start - 1
+            shared = np.take(out, np.minimum(starts + SDF_BLOCK, nodes - 1), axis=axis)  # the far corner nodes
+            out = np.minimum(own, shared)
         return out
 
     def sdf_gradient(self, points: np.ndarray, eps: float = 5e-4) -> np.ndarray:

@@ -60,3 +60,25 @@ def test_regions_mark_scalp_face_eyes_ears():
 
 def test_sdf_grid_is_finite():
     assert np.isfinite(default_head().sdf_grid).all()
+
+
+def test_sdf_lower_bound_never_exceeds_the_sdf_and_head_penetration_is_exact():
+    """The coarse block minima bound the trilinear field from below everywhere (inside the grid and outside,
+    where both clamp), and head_penetration, which samples only the points the bound does not clear, returns
+    the brute-force value."""
+    from hairbot.sim import checks
+
+    head = default_head()
+    rng = np.random.default_rng(0)
+    lo = head.origin - 0.05
+    hi = head.origin + head.voxel * (np.array(head.sdf_grid.shape) - 1) + 0.05
+    points = rng.uniform(lo, hi, (200_000, 3))
+    bound, value = head.sdf_lower_bound(points), head.sdf(points)
+    assert (bound <= value).all()
+    assert 0.02 < (bound < 0).mean() < 0.3  # not vacuous: most points are settled by the bound
+    surface, normals = head.sample_surface(2000, rng)
+    for depth in (0.0, 0.001, 0.004):  # strands with their tips on, 1 mm and 4 mm inside the head
+        strands = surface[:, None] + normals[:, None] * np.linspace(0.05, -depth, 12)[None, :, None]
+        brute = max(0.0, -head.sdf(strands[:, 2:].reshape(-1, 3)).min())
+        assert checks.head_penetration(head, strands) == brute
+        assert brute < 0.5 * head.voxel if depth == 0.0 else brute > 0.5 * depth
