@@ -69,6 +69,7 @@ import time
 import warnings
 import zlib
 from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -504,12 +505,14 @@ def generate_unit(
     *,
     device: str = "cpu",
     on_transitions: Callable[[int], None] | None = None,
+    sampled: Future | None = None,
 ) -> UnitResult:
     """Sample, simulate, voxelize, filter and write one work unit as a complete shard under root.
-    on_transitions(n) is called as n more candidate transitions have been simulated."""
+    on_transitions(n) is called as n more candidate transitions have been simulated. `sampled`: the unit's
+    `sample_unit` already under way (its "sample" time is then the wait for it)."""
     timings: dict[str, float] = {}
     clock = time.perf_counter()
-    hair, strokes, plan = sample_unit(config, unit)
+    hair, strokes, plan = sampled.result() if sampled is not None else sample_unit(config, unit)
     rest = hair.positions.astype(np.float32)  # [S, N, 3] m, head frame
     timings["sample"] = time.perf_counter() - clock
 
@@ -800,9 +803,14 @@ def generate_dataset(
     stages: dict[str, float] = {}
     bar = tqdm(total=sum(u.motions for u in todo) * config.spans_per_stroke, unit=" transitions", disable=not progress,
                desc=f"shard {i}/{n}", dynamic_ncols=True, smoothing=0.1)
-    with bar:
-        for unit in todo:
-            result = generate_unit(config, unit, root, device=device, on_transitions=bar.update)
+    # The next unit's strokes are sampled (robot checks: CPU) in a thread while this one simulates: the host
+    # mostly waits on the solver then (on the CPU its Warp kernels release the GIL, leaving the other core).
+    with bar, ThreadPoolExecutor(max_workers=1, thread_name_prefix="sample") as sampler:
+        upcoming = sampler.submit(sample_unit, config, todo[0]) if todo else None
+        for k, unit in enumerate(todo):
+            sampled = upcoming
+            upcoming = sampler.submit(sample_unit, config, todo[k + 1]) if k + 1 < len(todo) else None
+            result = generate_unit(config, unit, root, device=device, on_transitions=bar.update, sampled=sampled)
             totals["units"] += 1
             totals["candidates"] += result.stats["candidates"]
             totals["transitions"] += result.stats["transitions"]
