@@ -218,6 +218,14 @@ def test_resume_after_a_kill_gives_the_uninterrupted_dataset_byte_for_byte(clean
     assert report["totals"] == dataset_info(clean)["totals"]
 
 
+def test_pipelined_units_equal_the_sequential_run(clean, tmp_path):
+    """Sampling the next unit and writing the last one in threads (the GPU default) changes no byte."""
+    summary = generate_dataset(tiny(), tmp_path, progress=False, pipelined=True)
+    assert summary["units_done"] == 2 and set(summary["stage_s"]) == {"sample", "simulate", "record", "voxelize",
+                                                                       "write"}
+    same_shards(clean, tmp_path)
+
+
 def test_two_shards_of_a_split_run_equal_the_single_run(clean, tmp_path):
     cfg = tiny()
     first = generate_dataset(cfg, tmp_path, shard=(0, 2), progress=False)

@@ -505,29 +505,63 @@ def generate_unit(
     *,
     device: str = "cpu",
     on_transitions: Callable[[int], None] | None = None,
-    sampled: Future | None = None,
 ) -> UnitResult:
     """Sample, simulate, voxelize, filter and write one work unit as a complete shard under root.
-    on_transitions(n) is called as n more candidate transitions have been simulated. `sampled`: the unit's
-    `sample_unit` already under way (its "sample" time is then the wait for it)."""
+    on_transitions(n) is called as n more candidate transitions have been simulated."""
+    return finish_unit(config, simulate_unit(config, unit, root, device=device, on_transitions=on_transitions),
+                       device)
+
+
+@dataclass
+class SimulatedUnit:
+    """A unit simulated, its states checked and voxelized into its open shard: `finish_unit` filters the
+    candidates, writes the rest and commits it."""
+
+    unit: WorkUnit
+    strokes: list[SampledStroke]
+    plan: UnitPlan
+    rest: np.ndarray  # [S, N, 3] float32 m, head frame
+    sim: "_Simulated"
+    writer: ShardWriter
+    timings: dict[str, float]
+
+
+def simulate_unit(
+    config: GenerateConfig,
+    unit: WorkUnit,
+    root: str | Path,
+    *,
+    device: str = "cpu",
+    on_transitions: Callable[[int], None] | None = None,
+    sampled: Future | None = None,
+) -> SimulatedUnit:
+    """The first part of `generate_unit`: sample (or wait for `sampled`, the unit's `sample_unit` already
+    under way: the "sample" time is then the wait), simulate, check and voxelize the states."""
     timings: dict[str, float] = {}
     clock = time.perf_counter()
     hair, strokes, plan = sampled.result() if sampled is not None else sample_unit(config, unit)
-    rest = hair.positions.astype(np.float32)  # [S, N, 3] m, head frame
+    rest = hair.positions.astype(np.float32)
     timings["sample"] = time.perf_counter() - clock
-
     ends_at = np.bincount(plan.stroke_rows[plan.transitions[:, 0], plan.transitions[:, 2] + 1],
                           minlength=plan.num_states)  # candidate transitions completed by each state
-    with ShardWriter(root, unit.name) as writer:
+    writer = ShardWriter(root, unit.name)
+    with writer:  # removes the temporary shard if the simulation fails
         sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings)
+    return SimulatedUnit(unit, strokes, plan, rest, sim, writer, timings)
+
+
+def finish_unit(config: GenerateConfig, done: SimulatedUnit, device: str = "cpu") -> UnitResult:
+    """The second part of `generate_unit`: filter, write and commit the shard."""
+    unit, plan, writer, timings = done.unit, done.plan, done.writer, done.timings
+    with writer:
         clock = time.perf_counter()
-        stats = _write_unit(config, unit, plan, strokes, rest, sim, writer, device)
+        stats = _write_unit(config, unit, plan, done.strokes, done.rest, done.sim, writer, device)
         writer.commit({
             "format": SHARD_FORMAT, "version": VERSION, "unit": unit.to_dict(), "seed": config.seed,
             "sim": json_ready(dataclasses.asdict(config.sim)), "code_version": code_version(), "device": device,
             "robot": robot_setup(), "stats": stats, "filter_names": list(FILTERS),
             "strokes": [json_ready({**s.params, "world": int(plan.stroke_world[j]), "motion": unit.first_motion + j,
-                                    "rejections": list(s.rejections)}) for j, s in enumerate(strokes)],
+                                    "rejections": list(s.rejections)}) for j, s in enumerate(done.strokes)],
         })
         timings["write"] = time.perf_counter() - clock
     return UnitResult(stats=stats, timings=timings)
@@ -780,11 +814,15 @@ def generate_dataset(
     shard: tuple[int, int] = (0, 1),
     device: str = "cpu",
     progress: bool = True,
+    pipelined: bool | None = None,
 ) -> dict:
     """Generate (or resume) this worker's units of a dataset under root; returns the run summary.
 
     shard (i, n): this worker does the units k with k % n == i. Complete shards are skipped. The manifest
     is written first (or checked against the config of the dataset already there); the report at the end.
+    pipelined: sample the next unit and write the last one in threads while a unit simulates (None: on CUDA
+    devices; the CPU solver needs the cores itself: threads made 4 cpu-small units 7 % slower on 2 cores).
+    The shards are the same either way.
     """
     from tqdm import tqdm
 
@@ -803,20 +841,21 @@ def generate_dataset(
     stages: dict[str, float] = {}
     bar = tqdm(total=sum(u.motions for u in todo) * config.spans_per_stroke, unit=" transitions", disable=not progress,
                desc=f"shard {i}/{n}", dynamic_ncols=True, smoothing=0.1)
-    # The next unit's strokes are sampled (robot checks: CPU) in a thread while this one simulates: the host
-    # mostly waits on the solver then (on the CPU its Warp kernels release the GIL, leaving the other core).
-    with bar, ThreadPoolExecutor(max_workers=1, thread_name_prefix="sample") as sampler:
-        upcoming = sampler.submit(sample_unit, config, todo[0]) if todo else None
-        for k, unit in enumerate(todo):
-            sampled = upcoming
-            upcoming = sampler.submit(sample_unit, config, todo[k + 1]) if k + 1 < len(todo) else None
-            result = generate_unit(config, unit, root, device=device, on_transitions=bar.update, sampled=sampled)
-            totals["units"] += 1
-            totals["candidates"] += result.stats["candidates"]
-            totals["transitions"] += result.stats["transitions"]
-            for k, v in result.timings.items():
-                stages[k] = stages.get(k, 0.0) + v
-            bar.set_postfix(units=f"{totals['units']}/{len(todo)}", kept=totals["transitions"])
+
+    def account(result: UnitResult) -> None:
+        totals["units"] += 1
+        totals["candidates"] += result.stats["candidates"]
+        totals["transitions"] += result.stats["transitions"]
+        for name, seconds in result.timings.items():
+            stages[name] = stages.get(name, 0.0) + seconds
+        bar.set_postfix(units=f"{totals['units']}/{len(todo)}", kept=totals["transitions"])
+
+    with bar:
+        if device.startswith("cuda") if pipelined is None else pipelined:
+            _pipelined(config, todo, root, device, bar.update, account)
+        else:
+            for unit in todo:
+                account(generate_unit(config, unit, root, device=device, on_transitions=bar.update))
     wall = time.perf_counter() - start
     info = dataset_info(root)
     summary = {
@@ -829,6 +868,25 @@ def generate_dataset(
     }
     write_json(root / REPORT, {**info, "last_run": summary})
     return {**summary, "dataset": info}
+
+
+def _pipelined(config: GenerateConfig, todo: list[WorkUnit], root: Path, device: str,
+               on_transitions: Callable[[int], None], account: Callable[[UnitResult], None]) -> None:
+    """Generate units on a GPU with the host stages around the solver in threads: the next unit's strokes
+    are sampled (robot checks) and the last unit is filtered, written and committed while a unit simulates,
+    when the host mostly waits on the GPU. On an H100 sampling and writing were 15 % of a unit's time."""
+    with ThreadPoolExecutor(1, "sample") as sampler, ThreadPoolExecutor(1, "write") as finisher:
+        upcoming = sampler.submit(sample_unit, config, todo[0]) if todo else None
+        finishing: Future | None = None
+        for k, unit in enumerate(todo):
+            sampled = upcoming
+            upcoming = sampler.submit(sample_unit, config, todo[k + 1]) if k + 1 < len(todo) else None
+            done = simulate_unit(config, unit, root, device=device, on_transitions=on_transitions, sampled=sampled)
+            if finishing is not None:
+                account(finishing.result())
+            finishing = finisher.submit(finish_unit, config, done, device)
+        if finishing is not None:
+            account(finishing.result())
 
 
 def _write_or_check_manifest(root: Path, config: GenerateConfig, units: list[WorkUnit]) -> None:
