@@ -5,9 +5,9 @@
 #   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE [STEP ...]]   # DEVICE defaults to cuda:0; STEPs: some of
 #                # sim cuda_tests metrics scene datagen (the default set), sim_moving rollout (on request)
 #
-# The default limits add up to 720 s, more than one 10-minute device call: run `sim cuda_tests metrics scene`
-# (390 s) and `datagen` (330 s: a warm-up stroke, then 32 strokes at paper scale) as two calls on the warm
-# machine; `sim_moving` (the solver with most of the hair moving, register caps compared; 300 s) and
+# The default limits add up to 790 s, more than one 10-minute device call: run `sim cuda_tests metrics scene`
+# (390 s) and `datagen` (400 s: a warm-up stroke, then 3 units of 32 strokes at paper scale, so the units'
+# pipelining around the solver shows) as two calls on the warm machine; `sim_moving` (the solver with most of the hair moving, register caps compared; 300 s) and
 # `rollout` (where a 32-world dataset unit's time goes; 300 s) as one call each. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth
 # dynamics in ~10 s.
 set -u
@@ -32,5 +32,5 @@ step sim_moving 300 "$py" tools/bench_sim.py --device "$device" --preset paper -
     --from-step 150 --solve-registers 0 96 80 64 --json "$out/bench_sim_moving.json"
 step rollout 300 "$py" tools/profile_rollout.py --device "$device" --preset paper --worlds 32 --at 100 300 500 \
     --json "$out/profile_rollout.json"
-step datagen 330 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
-    --motions 32 --progress --json "$out/bench_datagen.json"
+step datagen 400 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
+    --motions 96 --progress --json "$out/bench_datagen.json"
