@@ -52,6 +52,10 @@ n = $WORLD_SIZE (set by torchrun; `--device cuda` then means cuda:$LOCAL_RANK). 
     # any scheduler without torchrun (e.g. SLURM): one process per worker
     srun -n 32 bash -c 'hairbot data generate ... --shard $SLURM_PROCID/$SLURM_NTASKS --device cuda:$SLURM_LOCALID'
 
+On a GPU the host's work runs alongside the solver: a recorded step's states are checked and voxelized while
+the next step runs, and the next unit's strokes are sampled and the last unit written in threads while a unit
+simulates (`generate_dataset(pipelined=...)`; the shards are the same).
+
 Rerunning the same command resumes: complete shards are skipped, interrupted ones redone from scratch. On the
 CPU a resumed or split run is byte-identical to an uninterrupted one (tested); on CUDA the solver's and the
 voxelizer's float atomics make a redone unit equal only up to round-off.
