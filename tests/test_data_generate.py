@@ -226,6 +226,28 @@ def test_pipelined_units_equal_the_sequential_run(clean, tmp_path):
     same_shards(clean, tmp_path)
 
 
+def test_replaying_a_world_alone_reproduces_its_recorded_checks(clean, tmp_path):
+    """tools/replay_world.py re-runs one world of a unit from the manifest: on the CPU its states' stretch and
+    head penetration equal the shard's to the bit, and it saves the positions it is asked for."""
+    unit, world = "pixie-0000", 1
+    out, saved = tmp_path / "replay.json", tmp_path / "x.npz"
+    run = subprocess.run([sys.executable, str(REPO / "tools" / "replay_world.py"), str(clean), "--unit", unit,
+                          "--world", str(world), "--every", "0", "--save-at", "5", "--out", str(saved), "--json",
+                          str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    replayed = json.loads(out.read_text())["states"]
+    shard = Shard(complete_shards(clean)[unit])
+    mine = np.nonzero(shard.read("states/world") == world)[0]
+    assert [s["state"] for s in replayed] == mine.tolist() and len(mine) >= 2
+    np.testing.assert_array_equal(np.float32([s["stretch"] for s in replayed]), shard.read("states/stretch")[mine])
+    np.testing.assert_array_equal(np.float32([s["penetration_m"] for s in replayed]),
+                                  shard.read("states/penetration_m")[mine])
+    assert np.load(saved)["positions"].shape == shard.read("hair/rest").shape
+    bad = subprocess.run([sys.executable, str(REPO / "tools" / "replay_world.py"), str(clean), "--unit", "nope",
+                          "--world", "0"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "pixie-0000" in bad.stderr  # names the units it has
+
+
 def test_two_shards_of_a_split_run_equal_the_single_run(clean, tmp_path):
     cfg = tiny()
     first = generate_dataset(cfg, tmp_path, shard=(0, 2), progress=False)
