@@ -258,6 +258,11 @@ class ContactRecord:
     kind: wp.array(dtype=int)  # CONTACT_HEAD or CONTACT_TOOL: the last collider touched
 
 
+HEAD_ROUNDS = wp.constant(12)
+"""Rounds of `follow_the_leader`'s head / rest-length alternation. Most vertices settle in one or two; where a
+strand lies along the scalp, the trilinear field's gradient is off the surface normal and the pushes undershoot:
+with 4 rounds a dataset stroke left segments 19-23 % short there (a CPU replay of an H100 dataset world: its
+states' largest stretch 1.9 / 19.0 %, now 0.01 / 0.24 %)."""
 SLACK_ROUNDING = wp.constant(1.0e-5)  # m, covers float32 rounding of the distances a slack skips
 CONTACT_HEAD = wp.constant(1)
 CONTACT_TOOL = wp.constant(2)
@@ -765,14 +770,14 @@ def follow_the_leader(
                 if wp.abs(wp.length(cur - prev) - rest) > rest * slip_stretch:
                     cur = at_length(prev, cur, rest)
         # Alternating projections onto "outside the head" and "at rest length": near the surface they
-        # converge to a point satisfying both; the head has the last word.
-        for k in range(4):
+        # converge to a point satisfying both (HEAD_ROUNDS at most); the head has the last word.
+        for k in range(HEAD_ROUNDS):
             hn, hd = head_contact(cur, xs, head, pose, p)
             if hd <= 0.0:
                 break
             record_contact(rec, p, hn, hd, head_velocity(cur, pose, pose_prev, inv_dt), head.friction, CONTACT_HEAD)
             cur = cur + hn * hd
-            if k < 3:
+            if k < HEAD_ROUNDS - 1:
                 cur = at_length(prev, cur, rest)
         x[i] = cur
         prev = cur
