@@ -177,9 +177,7 @@ class HeadModel:
 
     def sdf(self, points: np.ndarray) -> np.ndarray:
         """Trilinear sample of the signed distance grid (the same rule the solver's kernel uses). [...,3] -> [...]."""
-        g = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel
-        shape = np.array(self.sdf_grid.shape)
-        g = np.clip(g, 0.0, shape - 1.000001)
+        g = self._grid_coordinates(points)
         i0 = np.floor(g).astype(np.int64)
         f = g - i0
         out = np.zeros(g.shape[:-1])
@@ -198,10 +196,13 @@ class HeadModel:
         """A value no greater than `sdf` at each point, from a coarse grid: the least node of the
         SDF_BLOCK^3 cells around it (a trilinear value is a weighted mean of its cell's corners). [..., 3] -> [...].
         Cheap (one lookup a point): most points are far from the head, and this bound settles them."""
-        g = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel
-        g = np.clip(g, 0.0, np.array(self.sdf_grid.shape) - 1.000001)  # as `sdf` does
-        block = np.floor(g).astype(np.int64) // SDF_BLOCK
+        block = np.floor(self._grid_coordinates(points)).astype(np.int64) // SDF_BLOCK
         return self._block_minima[block[..., 0], block[..., 1], block[..., 2]]
+
+    def _grid_coordinates(self, points: np.ndarray) -> np.ndarray:
+        """Points [..., 3] m in grid units, clamped into the grid (outside it, the boundary's values hold)."""
+        g = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel
+        return np.clip(g, 0.0, np.array(self.sdf_grid.shape) - 1.000001)
 
     @functools.cached_property
     def _block_minima(self) -> np.ndarray:

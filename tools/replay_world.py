@@ -54,7 +54,7 @@ def main() -> None:
     wp.init()
     rest = hair.positions.astype(np.float32)
     head = default_head()
-    pinned = 2 if config.sim.clamp_root else 1
+    pinned = config.sim.pinned_vertices
     solver = HairSolver(rest[None], config.sim, twist_gap=hair.twist_gap, device=args.device)
     solver.set_tool(plan.tool_tip[w:w + 1, 0], plan.tool_axis[w:w + 1, 0], active=False, teleport=True)
     print(f"{args.unit} world {w} on {args.device}: {last} steps, states {sorted(recorded.values())} at steps "

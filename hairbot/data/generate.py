@@ -590,7 +590,7 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
     X, Y, Z = config.grid.shape
     occupancy = writer.create("states/occupancy", (M, X, Y, Z), "bool", chunks=(1, X, Y, Z))
     orientation = writer.create("states/orientation", (M, X, Y, Z, 3), "float16", chunks=(1, X, Y, Z, 3))
-    pinned = 2 if config.sim.clamp_root else 1
+    pinned = config.sim.pinned_vertices
     out = _Simulated(
         displacement=np.zeros((M, S, N, 3), np.float16), valid=np.ones(M, bool), stretch=np.zeros(M),
         penetration=np.zeros(M), force=np.zeros((W, plan.steps + 1)), diverged_step=np.full(W, np.iinfo(np.int64).max),
@@ -854,8 +854,10 @@ def generate_dataset(
             stages[name] = stages.get(name, 0.0) + seconds
         bar.set_postfix(units=f"{totals['units']}/{len(todo)}", kept=totals["transitions"])
 
+    if pipelined is None:
+        pipelined = device.startswith("cuda")
     with bar:
-        if device.startswith("cuda") if pipelined is None else pipelined:
+        if pipelined:
             _pipelined(config, todo, root, device, bar.update, account)
         else:
             for unit in todo:

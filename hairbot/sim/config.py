@@ -126,6 +126,12 @@ class SimConfig:
         return self
 
     @property
+    def pinned_vertices(self) -> int:
+        """Root vertices that move with the head, not with the solver (two with `clamp_root`: the root's
+        direction is held too)."""
+        return 2 if self.clamp_root else 1
+
+    @property
     def substep_dt(self) -> float:
         return self.dt / self.substeps
 

@@ -54,7 +54,7 @@ def run_stroke(
     report = RolloutReport()
     rest = solver.rest_positions()
     cfg = solver.config
-    pinned = 2 if cfg.clamp_root else 1
+    pinned = cfg.pinned_vertices
     tip, axis, active = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, active=active, teleport=True)
     start = time.perf_counter()

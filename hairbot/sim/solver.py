@@ -150,7 +150,7 @@ class HairSolver:
         share[..., :-1] += 0.5 * seg
         share[..., 1:] += 0.5 * seg
         inv_mass = 1.0 / (cfg.linear_density * share)
-        inv_mass[..., : 2 if cfg.clamp_root else 1] = 0.0
+        inv_mass[..., : cfg.pinned_vertices] = 0.0
         rest_length = np.zeros((W, S, N))
         rest_length[..., :-1] = seg
         rest_bend = strand_angles(rest, 1)
