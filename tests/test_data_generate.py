@@ -19,6 +19,7 @@ from hairbot.data import (
 )
 from hairbot.data.store import REPORT, complete_shards
 from hairbot.errors import ConfigError
+from hairbot.sim import checks
 from hairbot.state.motion import distance_to_tool_path
 from hairbot.stroke import Stroke
 
@@ -219,11 +220,22 @@ def test_resume_after_a_kill_gives_the_uninterrupted_dataset_byte_for_byte(clean
 
 
 def test_pipelined_units_equal_the_sequential_run(clean, tmp_path):
-    """Sampling the next unit and writing the last one in threads (the GPU default) changes no byte."""
+    """Sampling the next unit, checking and voxelizing the recorded states and writing the last unit in threads
+    (the GPU default) changes no byte."""
     summary = generate_dataset(tiny(), tmp_path, progress=False, pipelined=True)
     assert summary["units_done"] == 2 and set(summary["stage_s"]) == {"sample", "simulate", "record", "voxelize",
                                                                        "write"}
     same_shards(clean, tmp_path)
+
+
+def test_an_error_in_the_record_thread_stops_the_run_and_leaves_no_shard(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("check failed")
+
+    monkeypatch.setattr(checks, "max_stretch", broken)
+    with pytest.raises(RuntimeError, match="check failed"):
+        generate_dataset(tiny(), tmp_path, progress=False, pipelined=True)
+    assert complete_shards(tmp_path) == {} and not list((tmp_path / "shards").glob("*"))
 
 
 def test_replaying_a_world_alone_reproduces_its_recorded_checks(clean, tmp_path):

@@ -52,8 +52,8 @@ n = $WORLD_SIZE (set by torchrun; `--device cuda` then means cuda:$LOCAL_RANK). 
     # any scheduler without torchrun (e.g. SLURM): one process per worker
     srun -n 32 bash -c 'hairbot data generate ... --shard $SLURM_PROCID/$SLURM_NTASKS --device cuda:$SLURM_LOCALID'
 
-On a GPU the host's work runs alongside the solver: a recorded step's states are checked and voxelized while
-the next step runs, and the next unit's strokes are sampled and the last unit written in threads while a unit
+On a GPU the host's work runs alongside the solver, in threads: the recorded states are checked and voxelized
+while the solver steps on, the next unit's strokes are sampled and the last unit written while a unit
 simulates (`generate_dataset(pipelined=...)`; the shards are the same).
 
 Rerunning the same command resumes: complete shards are skipped, interrupted ones redone from scratch. On the
@@ -63,6 +63,8 @@ voxelizer's float atomics make a redone unit equal only up to round-off.
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import dataclasses
 import functools
 import math
@@ -103,6 +105,9 @@ FILTERS = ("diverged", "excessive_stretch", "head_penetration", "no_contact", "e
 """Named filter criteria, in the order they are applied (`transitions/reason` r > 0 is FILTERS[r - 1])."""
 VOXEL_BATCH = 16
 """States voxelized together (one batched `voxelize_points_torch` call)."""
+MAX_QUEUED_RECORDS = 16
+"""Recorded steps whose states may wait for the record thread (`simulate_unit(record_in_thread=True)`) before
+the stepping waits for it: at paper scale a world's state is 2.4 MB."""
 STYLE_GROUPS = {"train": TRAIN_STYLES, "unseen": UNSEEN_STYLES, "all": STYLE_NAMES}
 """Names `--styles` accepts for whole splits."""
 
@@ -538,9 +543,11 @@ def simulate_unit(
     device: str = "cpu",
     on_transitions: Callable[[int], None] | None = None,
     sampled: Future | None = None,
+    record_in_thread: bool = False,
 ) -> SimulatedUnit:
     """The first part of `generate_unit`: sample (or wait for `sampled`, the unit's `sample_unit` already
-    under way: the "sample" time is then the wait), simulate, check and voxelize the states."""
+    under way: the "sample" time is then the wait), simulate, check and voxelize the states (with
+    `record_in_thread`, in a worker thread while the solver steps on: the same shard)."""
     timings: dict[str, float] = {}
     clock = time.perf_counter()
     hair, strokes, plan = sampled.result() if sampled is not None else sample_unit(config, unit)
@@ -550,7 +557,8 @@ def simulate_unit(
                           minlength=plan.num_states)  # candidate transitions completed by each state
     writer = ShardWriter(root, unit.name)
     with writer:  # removes the temporary shard if the simulation fails
-        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings)
+        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings,
+                        record_in_thread)
     return SimulatedUnit(unit, strokes, plan, rest, sim, writer, timings)
 
 
@@ -581,8 +589,10 @@ class _Simulated:
     diverged_step: np.ndarray  # [W], first step the solver reported the world diverged (large: never)
 
 
-def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings) -> _Simulated:
-    """Run the unit's worlds, record and voxelize the planned states (written into the shard as they come)."""
+def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings,
+              record_in_thread: bool) -> _Simulated:
+    """Run the unit's worlds, record and voxelize the planned states (written into the shard as they come;
+    `record_in_thread`: by a worker thread, in order, while the solver steps on)."""
     rest = hair.positions.astype(np.float32)
     head = default_head()
     W, M = plan.worlds, plan.num_states
@@ -624,24 +634,28 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
 
     clock, voxelized = time.perf_counter(), voxelizer.seconds
     solver = unit_solver(config, plan, hair, device)
-    pending: tuple[int, dict[int, np.ndarray]] | None = None  # a recorded step's states, not yet checked
-    for step, diverged in step_unit(solver, plan):
-        # `step` is launched, not waited for: on a GPU the host checks and voxelizes the last recorded states
-        # while it runs (at paper scale ~0.1 s of host work a state, about one batched step).
-        if pending is not None:
-            record_states(*pending)
-            pending = None
-        if diverged is not None:
-            out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
-        out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
-        if step in record:
-            worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
-            pending = step, dict(zip(worlds, solver.positions("head", worlds)))
-    if pending is not None:
-        record_states(*pending)
+    with ThreadPoolExecutor(1, "record") if record_in_thread else contextlib.nullcontext() as recorder:
+        queued: collections.deque[Future] = collections.deque()
+        for step, diverged in step_unit(solver, plan):
+            if diverged is not None:
+                out.diverged_step[diverged] = min(out.diverged_step[diverged], step)
+            out.force[:, step] = np.linalg.norm(solver.tool_force(), axis=1)
+            if step in record:
+                worlds = sorted({int(plan.state_world[r]) for r in record[step]})  # usually one: copy only those
+                x = dict(zip(worlds, solver.positions("head", worlds)))
+                if recorder is None:
+                    record_states(step, x)
+                else:
+                    queued.append(recorder.submit(record_states, step, x))
+                    while len(queued) > MAX_QUEUED_RECORDS or (queued and queued[0].done()):
+                        queued.popleft().result()  # (raises the worker's error here)
+        for job in queued:
+            job.result()
     voxelizer.flush()
-    sim_time = time.perf_counter() - clock - record_time - (voxelizer.seconds - voxelized)
-    timings["simulate"] = sim_time  # stepping, and copying the recorded states off the device
+    wall = time.perf_counter() - clock
+    # In a thread the host stages overlap the stepping: "simulate" is then the unit's whole simulation time.
+    host = 0.0 if record_in_thread else record_time + voxelizer.seconds - voxelized
+    timings["simulate"] = wall - host  # stepping, and copying the recorded states off the device
     timings["record"] = record_time  # the states' checks (stretch, head penetration) and displacements
     timings["voxelize"] = voxelizer.seconds
     return out
@@ -879,15 +893,17 @@ def generate_dataset(
 def _pipelined(config: GenerateConfig, todo: list[WorkUnit], root: Path, device: str,
                on_transitions: Callable[[int], None], account: Callable[[UnitResult], None]) -> None:
     """Generate units on a GPU with the host stages around the solver in threads: the next unit's strokes
-    are sampled (robot checks) and the last unit is filtered, written and committed while a unit simulates,
-    when the host mostly waits on the GPU. On an H100 sampling and writing were 15 % of a unit's time."""
+    are sampled (robot checks), the unit's recorded states checked and voxelized, and the last unit
+    filtered, written and committed while a unit simulates, when the host mostly waits on the GPU. On an
+    H100 sampling and writing were 15 % of a unit's time, the states' checks and voxelization 29 %."""
     with ThreadPoolExecutor(1, "sample") as sampler, ThreadPoolExecutor(1, "write") as finisher:
         upcoming = sampler.submit(sample_unit, config, todo[0]) if todo else None
         finishing: Future | None = None
         for k, unit in enumerate(todo):
             sampled = upcoming
             upcoming = sampler.submit(sample_unit, config, todo[k + 1]) if k + 1 < len(todo) else None
-            done = simulate_unit(config, unit, root, device=device, on_transitions=on_transitions, sampled=sampled)
+            done = simulate_unit(config, unit, root, device=device, on_transitions=on_transitions, sampled=sampled,
+                                 record_in_thread=True)
             if finishing is not None:
                 account(finishing.result())
             finishing = finisher.submit(finish_unit, config, done, device)
