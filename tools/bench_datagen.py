@@ -12,8 +12,8 @@ shards back for the simulated world-steps. Reports candidate and kept
 transitions per hour, seconds per stage (stroke sampling with the robot checks, simulation, the recorded
 states' checks, voxelization, writing), world-steps per second of the "simulate" stage, and the hours the
 paper's 10K kept training transitions would take at that rate. On a GPU the recorded states are checked and
-voxelized while the solver runs the next step, so "simulate" is the time the host waited on the solver beyond
-that work (and its world-steps/s more than the solver's own rate). "kept" depends on the filters and, at small
+voxelized by a thread while the solver steps on, so "simulate" is the whole simulation's wall time and the
+"record" and "voxelize" seconds overlap it. "kept" depends on the filters and, at small
 strand counts, mostly on how often a sparse head of hair is missed by the comb (no_contact).
 """
 
