@@ -634,6 +634,8 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
         HairSolver(hair, scheduled(), device="cpu", contact_threads=10)
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
+    with pytest.raises(ConfigError, match="strands a solver's contact pass can tell apart"):
+        contacts.ContactGrid(2**16, 2**8 + 1, 2, 0.005, wp.get_device("cpu"))
     scene = dense_contact_scene(worlds=2)
     x = scene["x"].copy()
     x[5] = np.nan  # a diverged particle must not index a cell
@@ -641,14 +643,14 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     grid.build(*(wp.array(a, dtype=dt, device="cpu") for a, dt in
                  ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))))
     s = grid.sorted
-    order, xs = s.order.numpy()[: len(x)], s.x.numpy()
+    order, tagged = s.order.numpy()[: len(x)], s.x.numpy()
+    xs, code = tagged[:, :3], tagged[:, 3]
     assert sorted(order) == list(range(len(x)))  # a permutation
     np.testing.assert_array_equal(xs[order != 5], x[order[order != 5]])
-    tag = s.tag.numpy()
-    np.testing.assert_array_equal(tag >> 1, order // scene["vertices"])
+    np.testing.assert_array_equal(np.abs(code) - 1, order // scene["vertices"])  # the strand, exactly
     moving = (np.linalg.norm(x - scene["x_start"], axis=1) > 1e-6) & (scene["inv_mass"] > 0)
     moving[5] = scene["inv_mass"][5] > 0  # the NaN particle, parked FAR_AWAY, counts as moving (and finds no one)
-    np.testing.assert_array_equal(tag & 1, moving[order])
+    np.testing.assert_array_equal(code > 0, moving[order])
     assert np.all(xs[order == 5] == 1.0e5)
     start, end = s.start.numpy(), s.end.numpy()
     assert (end - start).sum() == len(x)

@@ -28,12 +28,13 @@ from hairbot.sim.rollout import tool_pose_at
 def count_contacts(s: contacts.SortedParticles, radius: float, out: wp.array(dtype=wp.vec3)):
     """Per moving particle: (candidates its cells hold, other-strand partners within 2 r, contacts)."""
     i = wp.tid()
-    if not contacts.queries(s.tag[i]):
+    if not contacts.queries(s.x[i]):
         return
     p = s.order[i]
-    g = contacts.strand_of(s.tag[i])
+    code = wp.abs(s.x[i][3])
+    xi = contacts.position(s.x[i])
     reach = 2.0 * radius
-    own = contacts.cell_of(s.x[i], s.cell_width)
+    own = contacts.cell_of(xi, s.cell_width)
     found = wp.vec3(0.0, 0.0, 0.0)
     n = s.cells_per_reach
     side = 2 * n + 1
@@ -42,9 +43,9 @@ def count_contacts(s: contacts.SortedParticles, radius: float, out: wp.array(dty
         slot = contacts.cell_slot(cell, p // s.particles_per_world, s.dim)
         for k in range(s.start[slot], s.end[slot]):
             found[0] += 1.0
-            if contacts.strand_of(s.tag[k]) == g:
+            if contacts.on_strand(s.x[k], code):
                 continue
-            dist = wp.length(s.x[i] - s.x[k])
+            dist = wp.length(xi - contacts.position(s.x[k]))
             if dist < reach:
                 found[1] += 1.0
                 if dist < wp.min(reach, wp.length(s.x_start[i] - s.x_start[k])):

@@ -47,8 +47,7 @@ class SortedParticles:
 
     order: wp.array(dtype=int)  # sorted slot -> particle
     slot_of: wp.array(dtype=int)  # contact particle -> its sorted slot (other particles: unused)
-    tag: wp.array(dtype=int)  # sorted slot -> 2 x global strand + 1 if it queries (`strand_of`, `queries`)
-    x: wp.array(dtype=wp.vec3)
+    x: wp.array(dtype=wp.vec4)  # position and, in w, its strand's code (`tagged_position`)
     x_start: wp.array(dtype=wp.vec3)
     inv_mass: wp.array(dtype=float)
     start: wp.array(dtype=int)  # per cell slot
@@ -59,16 +58,59 @@ class SortedParticles:
     particles_per_world: int
 
 
-@wp.func
-def strand_of(tag: int) -> int:
-    """The particle's global strand (a particle has no contact with its own)."""
-    return tag >> 1
+MAX_CONTACT_STRANDS = 2**24 - 1
+"""Strands of all worlds whose codes float32 holds exactly (`strand_code`)."""
 
 
 @wp.func
-def queries(tag: int) -> bool:
+def strand_code(strand: int) -> float:
+    """A sorted particle's strand as its position's w holds it: the global strand + 1 (a particle has no contact
+    with its own strand). One 16-byte load then brings a candidate's position and strand: the pass's inner
+    loop reads little else."""
+    return float(strand + 1)
+
+
+@wp.func
+def tagged_position(x: wp.vec3, strand: int, moving: bool) -> wp.vec4:
+    """A sorted particle: its position, and its strand code, negated unless it queries (`queries`)."""
+    code = strand_code(strand)
+    if not moving:
+        code = -code
+    return wp.vec4(x[0], x[1], x[2], code)
+
+
+LOAD_TAGGED = """
+#if defined(__CUDA_ARCH__)
+struct alignas(16) tagged_t { float x, y, z, w; };
+const tagged_t q = reinterpret_cast<const tagged_t*>(a.data)[i];
+return wp::vec4(q.x, q.y, q.z, q.w);
+#else
+return a.data[i];
+#endif
+"""
+
+
+@wp.func_native(LOAD_TAGGED)
+def load_tagged(a: wp.array(dtype=wp.vec4), i: int) -> wp.vec4:
+    """a[i] of a contiguous array (`SortedParticles.x`), on CUDA as one 16-byte load: Warp reads a vec4 as four
+    4-byte loads (its alignment is a float's), and the contact pass's inner loop is mostly this read."""
+    ...
+
+
+@wp.func
+def position(q: wp.vec4) -> wp.vec3:
+    return wp.vec3(q[0], q[1], q[2])
+
+
+@wp.func
+def on_strand(q: wp.vec4, code: float) -> bool:
+    return wp.abs(q[3]) == code
+
+
+@wp.func
+def queries(q: wp.vec4) -> bool:
     """Free and moving: it looks for partners (only pairs with a moving particle can newly approach)."""
-    return (tag & 1) != 0
+    return q[3] > 0.0
 
 
 @wp.func
@@ -129,8 +171,7 @@ def gather_sorted(
     xp = finite_or_far_away(x[p])
     moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
     g = p // num_vertices
-    out.tag[i] = 2 * g + int(moving)
-    out.x[i] = xp
+    out.x[i] = tagged_position(xp, g, moving)
     out.x_start[i] = x_start[p]
     out.inv_mass[i] = inv_mass[p] / float(strides[g])
 
@@ -217,6 +258,9 @@ class ContactGrid:
         if slots >= 2**31:
             raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
                               f"int32 sort keys; run at most {(2**31 - 1) // dim**3} worlds per solver")
+        if num_worlds * num_strands > MAX_CONTACT_STRANDS:
+            raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {num_strands} strands exceed the "
+                              f"{MAX_CONTACT_STRANDS} strands a solver's contact pass can tell apart")
         self.key_bits = max(1, (slots - 1).bit_length())
         self.members = wp.array(strided_members(strides, num_vertices), dtype=int, device=device)
         self.strides = wp.array(np.asarray(strides, dtype=np.int32), dtype=int, device=device)
@@ -229,8 +273,7 @@ class ContactGrid:
         """Per sorted slot: the summed corrections of the last contact pass (cleared by `build`)."""
         self.hits = wp.zeros(self.count, dtype=float, device=device)
         """Per sorted slot: its contacts in the last pass."""
-        self.sorted.tag = wp.zeros(self.count, dtype=int, device=device)
-        self.sorted.x = wp.zeros(self.count, dtype=wp.vec3, device=device)
+        self.sorted.x = wp.zeros(self.count, dtype=wp.vec4, device=device)
         self.sorted.x_start = wp.zeros(self.count, dtype=wp.vec3, device=device)
         self.sorted.inv_mass = wp.zeros(self.count, dtype=float, device=device)
         self.sorted.start = wp.zeros(slots, dtype=int, device=device)
@@ -269,15 +312,16 @@ def contacts_in_run(
     particles' own indices were all over the state). A pair of two moving
     particles is the one's with the larger slot: the rule is symmetric (the other would find the opposite
     correction), so each such pair is computed once."""
-    xp, xp_start, wp_ = s.x[i], s.x_start[i], s.inv_mass[i]
-    g = strand_of(s.tag[i])
+    qi = s.x[i]
+    xp, xp_start, wp_ = position(qi), s.x_start[i], s.inv_mass[i]
+    code = wp.abs(qi[3])
     acc = wp.vec4(0.0)
     reach2 = reach * reach
     for k in range(lo, hi):
-        tag = s.tag[k]
-        if strand_of(tag) == g or (k < i and queries(tag)):
+        qk = load_tagged(s.x, k)
+        if on_strand(qk, code) or (k < i and queries(qk)):
             continue
-        xj = s.x[k]
+        xj = position(qk)
         d = xp - xj
         # Squared distances first: most pairs within reach are no contact, and need no square root.
         dist2 = wp.dot(d, d)
@@ -334,9 +378,10 @@ def inter_strand_contacts(
     paper-scale step while combing). On the CPU one thread takes all rows.
     """
     i, t = wp.tid()
-    if not queries(s.tag[i]):
+    qi = s.x[i]
+    if not queries(qi):
         return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
-    xp = s.x[i]
+    xp = position(qi)
     w = s.order[i] // s.particles_per_world
     reach = 2.0 * radius
     own = cell_of(xp, s.cell_width)
