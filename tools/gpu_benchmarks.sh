@@ -10,6 +10,11 @@
 # pipelining around the solver shows) as two calls on the warm machine; `sim_moving` (the solver with most of the hair moving, register caps compared; 300 s) and
 # `rollout` (where a 32-world dataset unit's time goes; 300 s) as one call each. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's smooth
 # dynamics in ~10 s.
+#
+# The device machine's Python has torch but none of the simulator's packages: carry them as wheels, e.g. in
+# this workplace `../shared/tools/gpu-wheels prepare ruckig==0.19.4 mink==1.3.0 qpsolvers daqp zarr==3.1.6
+# numcodecs donfig crc32c google-crc32c` (warp-lang and MuJoCo are its defaults; `datagen` needs the robot
+# stack's mink and the shards' zarr with its codecs).
 set -u
 out=${1:?usage: tools/gpu_benchmarks.sh OUT_DIR [DEVICE]}
 device=${2:-cuda:0}
