@@ -440,7 +440,7 @@ def dense_contact_scene(worlds: int = 1) -> dict:
 
 
 def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1,
-                             stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                             stride: int = 1, kernel: str = "rows") -> tuple[np.ndarray, np.ndarray]:
     """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
     import warp as wp
 
@@ -452,8 +452,12 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
                                 wp.get_device(device), cells_per_reach,
                                 np.full(scene["worlds"] * scene["strands"], stride, np.int32))
     grid.build(x, arr(scene["x_start"]), inv_mass)
-    wp.launch(contacts.inter_strand_contacts, (grid.count, threads), device=device,
-              inputs=[grid.sorted, grid.delta, grid.hits, scene["radius"], scene["friction"], threads])
+    inputs = [grid.sorted, grid.delta, grid.hits, scene["radius"], scene["friction"], threads]
+    if kernel == "rows":
+        wp.launch(contacts.inter_strand_contacts, (grid.count, threads), device=device, inputs=inputs)
+    else:
+        wp.launch(contacts.inter_strand_contacts_balanced, (grid.count, threads), block_dim=threads, device=device,
+                  inputs=inputs)
     n, particle = len(scene["x"]), grid.sorted.order.numpy()[: grid.count]  # sorted slot -> particle
     delta, count = np.zeros((n, 3), np.float32), np.zeros(n, np.float32)
     delta[particle], count[particle] = grid.delta.numpy(), grid.hits.numpy()
@@ -510,6 +514,18 @@ def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
     same = c == c_ref
     assert same.mean() > 0.999, (~same).sum()
     np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
+
+
+def test_balanced_contact_pass_gives_the_row_pass_bits_on_the_cpu():
+    """The block-per-particle pass (`contact_kernel="balanced"`) takes a particle's candidates in the rows'
+    order on the CPU: the same sums to the bit, at every cell size and stride."""
+    scene = dense_contact_scene(worlds=2)
+    for cells_per_reach, stride in ((1, 1), (2, 1), (3, 1), (2, 3)):
+        rows = inter_strand_corrections(scene, "cpu", 1, cells_per_reach, stride)
+        balanced = inter_strand_corrections(scene, "cpu", 1, cells_per_reach, stride, kernel="balanced")
+        assert rows[1].sum() > 0
+        for a, b in zip(rows, balanced):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_contact_particles_are_strided_back_from_each_tip_within_the_spacing():
@@ -611,10 +627,11 @@ def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
     scene = dense_contact_scene(worlds=2)
     for stride in (1, 3):
         d_ref, c_ref = brute_force_corrections(scene, stride)
-        d, c = inter_strand_corrections(scene, "cuda:0", 25, cells_per_reach=2, stride=stride)
-        same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may fall either way
-        assert same.mean() > 0.999, (~same).sum()
-        np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
+        for kernel, threads in (("rows", 25), ("balanced", 32), ("balanced", 7)):
+            d, c = inter_strand_corrections(scene, "cuda:0", threads, cells_per_reach=2, stride=stride, kernel=kernel)
+            same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may go either way
+            assert same.mean() > 0.999, (kernel, (~same).sum())
+            np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
 def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
@@ -632,6 +649,10 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     assert HairSolver(hair, scheduled(), device="cpu").contact_threads == 1
     with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.9 \(the rows of contact cells"):
         HairSolver(hair, scheduled(), device="cpu", contact_threads=10)
+    with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.32 \(a warp\)"):
+        HairSolver(hair, scheduled(), device="cpu", contact_threads=33, contact_kernel="balanced")
+    with pytest.raises(ConfigError, match="contact_kernel must be one of"):
+        HairSolver(hair, scheduled(), device="cpu", contact_kernel="tiles")
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     with pytest.raises(ConfigError, match="strands a solver's contact pass can tell apart"):

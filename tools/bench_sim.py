@@ -29,6 +29,7 @@ from hairbot.sim import HairSolver, SimConfig
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
 from hairbot.sim.profile import kernel_times, moving_fraction
 from hairbot.sim.rollout import tool_pose_at
+from hairbot.sim.solver import CONTACT_KERNELS
 
 BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 """Least traffic per particle and substep: x, v, x_start read+written; inv mass and three rest values read;
@@ -36,7 +37,8 @@ three multipliers written+read; contact record written+read. (The contact grid's
 
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
-                cells: int | None, threads: int | None, spacing: float | None, registers: int | None) -> HairSolver:
+                cells: int | None, threads: int | None, spacing: float | None, registers: int | None,
+                contact_kernel: str) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if spacing is not None:
         cfg = cfg.replace(contact_spacing=spacing)
@@ -46,7 +48,7 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
     rest = np.repeat(hair.positions[None], worlds, axis=0)
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
                       lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads,
-                      solve_registers=registers)
+                      solve_registers=registers, contact_kernel=contact_kernel)
 
 
 def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
@@ -98,6 +100,8 @@ def main() -> None:
                              "default: the solver's choice)")
     parser.add_argument("--contact-threads", type=int, nargs="+", default=[None],
                         help="threads per particle in the contact pass to compare (HairSolver.contact_threads)")
+    parser.add_argument("--contact-kernel", nargs="+", choices=CONTACT_KERNELS, default=["rows"],
+                        help="inter-strand contact kernels to compare (HairSolver.contact_kernel)")
     parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
                         help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
                              "the preset's)")
@@ -109,13 +113,14 @@ def main() -> None:
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None) for w in args.worlds
+    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None, kernel) for w in args.worlds
+               for kernel in args.contact_kernel
                for lanes in (args.lanes if device.is_cuda else [None])
                for regs in (args.solve_registers if device.is_cuda else [0]) for sleep in args.sleep
                for cells in args.contact_cells for threads in args.contact_threads
                for spacing in args.contact_spacing for g in ([mode == "on" for mode in args.graph] if device.is_cuda else [False])]
-    for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers in configs:
-        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers)
+    for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, kernel in configs:
+        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, kernel)
         sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
@@ -126,6 +131,7 @@ def main() -> None:
             "solve_registers": solver.solve_registers,
             "sleep_at_rest": sleep,
             "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
+            "contact_kernel": solver.contact_kernel,
             "contact_threads": solver.contact_threads,
             "contact_spacing": cfg.contact_spacing,
             "contact_particles": solver.contact_grid.count if solver.contact_grid else 0,
@@ -147,7 +153,8 @@ def main() -> None:
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
             f"regs={solver.solve_registers or 'auto'} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
-            f"threads={solver.contact_threads} spacing={cfg.contact_spacing:g} ({row['contact_particles']} in contact) "
+            f"contacts={solver.contact_kernel} threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
+            f"({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
             f"({100 * row['moving_fraction']:.0f} % moving): "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "

@@ -23,7 +23,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
-from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3
+from hairbot.sim.kernels import EPS, SHARED_FLOAT_VIEW, SHARED_INT_VIEW, SLACK_ROUNDING, is_finite3, strand_barrier
 
 MOVING_M = wp.constant(1.0e-6)
 """A particle whose prediction left its substep start by more than this counts as moving (~0.5 mm/s): only
@@ -252,7 +252,7 @@ class ContactGrid:
         self.num_vertices = num_vertices
         self.device = device
         self.rows = (2 * cells_per_reach + 1) ** 2
-        """Rows of cells along x around a particle's: the most threads the contact pass can use per particle."""
+        """Rows of cells along x around a particle's: the most threads the row kernel can use per particle."""
         dim = slots_per_axis(max(1, self.count // num_worlds), cells_per_reach)
         slots = num_worlds * dim**3
         if slots >= 2**31:
@@ -295,58 +295,129 @@ class ContactGrid:
                           self.hits])
 
 
+# ---------------------------------------------------------------------------------------- contact pass
+# Two kernels walk the same candidates: `inter_strand_contacts` gives each row of cells around a querying
+# particle its own thread (the default); `inter_strand_contacts_balanced` gives the particle a block whose lanes
+# share its candidates evenly (`HairSolver(contact_kernel="balanced")`). On the CPU (one thread a particle)
+# both take the candidates in the same order and give the same bits.
+MAX_ROWS = 49
+"""Rows of cells along x around a particle at the most cells per reach (3): (2 n + 1)^2."""
+MAX_LANES = 32
+"""Threads per querying particle in the contact pass, at most (`HairSolver.contact_threads`): one warp."""
+RUN_INTS = 4 * 2 * MAX_ROWS
+"""The contact pass block's shared ints: start, length, offset and a scan buffer for two runs a row."""
+LANE_FLOATS = 4 * MAX_LANES
+"""The contact pass block's shared floats: each lane's summed correction and contact count."""
+
+
+@wp.func_native(SHARED_INT_VIEW)
+def int_view(t: wp.tile(dtype=int, shape=(RUN_INTS,)), first: int, n: int) -> wp.array(dtype=int): ...
+
+
+@wp.func_native(SHARED_FLOAT_VIEW)
+def float_view(t: wp.tile(dtype=float, shape=(LANE_FLOATS,)), first: int, n: int) -> wp.array(dtype=float): ...
+
+
 @wp.func
-def contacts_in_run(
-    s: SortedParticles,
-    i: int,
-    lo: int,
-    hi: int,
-    reach: float,
-    friction: float,
-    delta: wp.array(dtype=wp.vec3),
-    hits: wp.array(dtype=float),
-) -> wp.vec4:
-    """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1: returns its own summed
-    correction and contact count; scatters the partner's share to each free partner (into its slot: the
-    slots of a run lie side by side, so a query's scattered atomics hit a few cache lines, where the
-    particles' own indices were all over the state). A pair of two moving
-    particles is the one's with the larger slot: the rule is symmetric (the other would find the opposite
-    correction), so each such pair is computed once."""
+def row_runs(s: SortedParticles, xp: wp.vec3, own: wp.vec3i, w: int, r: int, reach: float) -> wp.vec4i:
+    """The sorted slots of row r of the (2 n + 1)^2 rows of cells along x around particle xp (own: its cell)
+    that the ball of radius 2 r cuts, as runs (first, length, first, length). The cells of a row are
+    consecutive slots, so their particles are one run of the sorted order, unless the grid wraps there (the
+    second run; empty otherwise)."""
+    n = s.cells_per_reach
+    side = 2 * n + 1
+    cw = s.cell_width
+    row = wp.vec2i(own[1] + r % side - n, own[2] + r // side - n)
+    gap_y = wp.max(wp.abs(xp[1] - (float(row[0]) + 0.5) * cw) - 0.5 * cw, 0.0)
+    gap_z = wp.max(wp.abs(xp[2] - (float(row[1]) + 0.5) * cw) - 0.5 * cw, 0.0)
+    chord2 = (reach + SLACK_ROUNDING) * (reach + SLACK_ROUNDING) - gap_y * gap_y - gap_z * gap_z
+    if chord2 <= 0.0:
+        return wp.vec4i(0, 0, 0, 0)  # out of reach (at n = 1 on average 4 of the 9 rows' corners)
+    chord = wp.sqrt(chord2)
+    first = wp.max(own[0] - n, int(wp.floor((xp[0] - chord) / cw)))
+    last = wp.min(own[0] + n, int(wp.floor((xp[0] + chord) / cw)))
+    lo, hi = int(0), int(0)
+    wrapped = wp.vec2i(0, 0)  # the run before the grid wraps
+    for cx in range(first, last + 1):
+        slot = cell_slot(wp.vec3i(cx, row[0], row[1]), w, s.dim)
+        start, end = int(s.start[slot]), int(s.end[slot])
+        if end > start:
+            if hi > lo and start != hi:  # not adjacent to the run: the grid wraps here
+                wrapped = wp.vec2i(lo, hi - lo)
+                lo = start
+            elif hi == lo:
+                lo = start
+            hi = end
+    if wrapped[1] > 0:
+        return wp.vec4i(wrapped[0], wrapped[1], lo, hi - lo)
+    return wp.vec4i(lo, hi - lo, 0, 0)
+
+
+@wp.func
+def last_run_at(offset: wp.array(dtype=int), runs: int, j: int) -> int:
+    """The last run whose first candidate (exclusive prefix of the lengths) is at or before candidate j: the
+    run holding j (empty runs before it share its offset)."""
+    lo, hi = int(0), runs - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if offset[mid] <= j:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@wp.func
+def pair_contact(s: SortedParticles, i: int, k: int, xp: wp.vec3, xp_start: wp.vec3, wp_: float, code: float,
+                 reach2: float, friction: float, delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float)
+                 ) -> wp.vec4:
+    """Contact of moving particle i (sorted slot; xp, xp_start, wp_ and its strand code) with slot k: returns
+    its own correction and 1 (zero: no contact); scatters the partner's share to a free partner (into its slot:
+    the slots of a run lie side by side, so a query's scattered atomics hit a few cache lines). A pair of two
+    moving particles is the one's with the larger slot: the rule is symmetric (the other would find the
+    opposite correction), so each such pair is computed once."""
+    qk = load_tagged(s.x, k)
+    if on_strand(qk, code) or (k < i and queries(qk)):
+        return wp.vec4(0.0)
+    xj = position(qk)
+    d = xp - xj
+    # Squared distances first: most pairs within reach are no contact, and need no square root.
+    dist2 = wp.dot(d, d)
+    if dist2 >= reach2 or dist2 < EPS * EPS:
+        return wp.vec4(0.0)
+    gap = xp_start - s.x_start[k]
+    target2 = wp.min(reach2, wp.dot(gap, gap))
+    if dist2 >= target2:
+        return wp.vec4(0.0)
+    dist = wp.sqrt(dist2)
+    target = wp.sqrt(target2)
+    wj = s.inv_mass[k]
+    nrm = d / dist
+    pen = target - dist
+    corr = nrm * pen
+    rel = (xp - xp_start) - (xj - s.x_start[k])
+    rel_t = rel - nrm * wp.dot(rel, nrm)
+    lt = wp.length(rel_t)
+    if lt > EPS:
+        corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
+    own = corr * (wp_ / (wp_ + wj))
+    if wj > 0.0:
+        wp.atomic_add(delta, k, -corr * (wj / (wp_ + wj)))
+        wp.atomic_add(hits, k, 1.0)
+    return wp.vec4(own[0], own[1], own[2], 1.0)
+
+
+@wp.func
+def contacts_in_run(s: SortedParticles, i: int, lo: int, hi: int, reach: float, friction: float,
+                    delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float)) -> wp.vec4:
+    """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1 (`pair_contact`): its own
+    summed correction and contact count."""
     qi = s.x[i]
     xp, xp_start, wp_ = position(qi), s.x_start[i], s.inv_mass[i]
     code = wp.abs(qi[3])
     acc = wp.vec4(0.0)
-    reach2 = reach * reach
     for k in range(lo, hi):
-        qk = load_tagged(s.x, k)
-        if on_strand(qk, code) or (k < i and queries(qk)):
-            continue
-        xj = position(qk)
-        d = xp - xj
-        # Squared distances first: most pairs within reach are no contact, and need no square root.
-        dist2 = wp.dot(d, d)
-        if dist2 >= reach2 or dist2 < EPS * EPS:
-            continue
-        gap = xp_start - s.x_start[k]
-        target2 = wp.min(reach2, wp.dot(gap, gap))
-        if dist2 >= target2:
-            continue
-        dist = wp.sqrt(dist2)
-        target = wp.sqrt(target2)
-        wj = s.inv_mass[k]
-        nrm = d / dist
-        pen = target - dist
-        corr = nrm * pen
-        rel = (xp - xp_start) - (xj - s.x_start[k])
-        rel_t = rel - nrm * wp.dot(rel, nrm)
-        lt = wp.length(rel_t)
-        if lt > EPS:
-            corr = corr - rel_t * wp.min(friction * pen / lt, 1.0)
-        own = corr * (wp_ / (wp_ + wj))
-        acc = acc + wp.vec4(own[0], own[1], own[2], 1.0)
-        if wj > 0.0:
-            wp.atomic_add(delta, k, -corr * (wj / (wp_ + wj)))
-            wp.atomic_add(hits, k, 1.0)
+        acc += pair_contact(s, i, k, xp, xp_start, wp_, code, reach * reach, friction, delta, hits)
     return acc
 
 
@@ -361,7 +432,7 @@ def inter_strand_contacts(
 ):
     """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
     of a particle takes rows t, t + threads_per_particle, ... of the (2 n + 1)^2 rows of 2 n + 1 cells around it
-    (`ContactGrid.rows`).
+    (`ContactGrid.rows`, their runs from `row_runs`).
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
@@ -385,34 +456,110 @@ def inter_strand_contacts(
     w = s.order[i] // s.particles_per_world
     reach = 2.0 * radius
     own = cell_of(xp, s.cell_width)
+    side = 2 * s.cells_per_reach + 1
     acc = wp.vec4(0.0)
-    n = s.cells_per_reach
-    side = 2 * n + 1
-    cw = s.cell_width
     for r in range(t, side * side, threads_per_particle):
-        row = wp.vec2i(own[1] + r % side - n, own[2] + r // side - n)
-        # The row's cells within reach: those the ball of radius 2 r around the particle cuts along x.
-        gap_y = wp.max(wp.abs(xp[1] - (float(row[0]) + 0.5) * cw) - 0.5 * cw, 0.0)
-        gap_z = wp.max(wp.abs(xp[2] - (float(row[1]) + 0.5) * cw) - 0.5 * cw, 0.0)
-        chord2 = (reach + SLACK_ROUNDING) * (reach + SLACK_ROUNDING) - gap_y * gap_y - gap_z * gap_z
-        if chord2 <= 0.0:
-            continue  # the whole row is out of reach (at n = 1 on average 4 of the 9 rows' corners)
-        chord = wp.sqrt(chord2)
-        first = wp.max(own[0] - n, int(wp.floor((xp[0] - chord) / cw)))
-        last = wp.min(own[0] + n, int(wp.floor((xp[0] + chord) / cw)))
-        lo, hi = int(0), int(0)  # the run of sorted slots gathered so far
-        for cx in range(first, last + 1):
-            slot = cell_slot(wp.vec3i(cx, row[0], row[1]), w, s.dim)
-            start, end = int(s.start[slot]), int(s.end[slot])
-            if end > start:
-                if start != hi:  # not adjacent to the run (the grid wraps here): walk the run first
-                    acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, hits)
-                    lo = start
-                hi = end
-        acc += contacts_in_run(s, i, lo, hi, reach, friction, delta, hits)
+        runs = row_runs(s, xp, own, w, r, reach)
+        acc += contacts_in_run(s, i, runs[0], runs[0] + runs[1], reach, friction, delta, hits)
+        acc += contacts_in_run(s, i, runs[2], runs[2] + runs[3], reach, friction, delta, hits)
     if acc[3] > 0.0:
         wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
         wp.atomic_add(hits, i, acc[3])
+
+
+@wp.kernel(module="unique", enable_backward=False)
+def inter_strand_contacts_balanced(
+    s: SortedParticles,
+    delta: wp.array(dtype=wp.vec3),
+    hits: wp.array(dtype=float),
+    radius: float,
+    friction: float,
+    lanes: int,
+):
+    """Particle-particle contacts between different strands, one thread block of `lanes` threads per sorted
+    slot (launch dim (slots, lanes), block_dim = lanes): the block's lanes find the runs of sorted slots
+    in the (2 n + 1)^2 rows of cells around the particle (`row_runs`), number their candidates one after
+    another and take every lanes-th of them. Before, each thread walked one row's runs, and a warp waited on
+    its longest: on an H200 7 of a warp's 32 threads did work on average (Nsight Compute). On the CPU one
+    thread takes the candidates in order, as the rows did.
+
+    A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
+    start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
+    Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
+    of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
+    to its partner (`pair_contact`). Corrections and contacts are summed per sorted slot (`ContactGrid.delta`,
+    `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
+    """
+    i, lane = wp.tid()
+    qi = s.x[i]
+    if not queries(qi):
+        return  # the whole block: i is the block's particle (a non-finite one sits FAR_AWAY: no partners)
+    ints = wp.tile_zeros(shape=(RUN_INTS,), dtype=int, storage="shared")
+    capacity = 2 * MAX_ROWS  # runs: two a row
+    run_lo = int_view(ints, 0, capacity)
+    run_len = int_view(ints, capacity, capacity)
+    offset = int_view(ints, 2 * capacity, capacity)  # exclusive prefix sums of run_len
+    scratch = int_view(ints, 3 * capacity, capacity)
+    sums = wp.tile_zeros(shape=(LANE_FLOATS,), dtype=float, storage="shared")
+    lane_sum = float_view(sums, 0, LANE_FLOATS)
+    xp = position(qi)
+    w = s.order[i] // s.particles_per_world
+    reach = 2.0 * radius
+    own = cell_of(xp, s.cell_width)
+    side = 2 * s.cells_per_reach + 1
+    rows = side * side
+    used = 2 * rows
+    for r in range(lane, rows, lanes):
+        runs = row_runs(s, xp, own, w, r, reach)
+        run_lo[2 * r] = runs[0]
+        run_len[2 * r] = runs[1]
+        run_lo[2 * r + 1] = runs[2]
+        run_len[2 * r + 1] = runs[3]
+    strand_barrier()
+    # Exclusive scan of the run lengths, doubling the span each round (Hillis-Steele, in place via scratch).
+    for q in range(lane, used, lanes):
+        if q == 0:
+            offset[q] = 0
+        else:
+            offset[q] = run_len[q - 1]
+    strand_barrier()
+    span = int(1)
+    while span < used:
+        for q in range(lane, used, lanes):
+            scratch[q] = offset[q]
+            if q >= span:
+                scratch[q] = offset[q] + offset[q - span]
+        strand_barrier()
+        for q in range(lane, used, lanes):
+            offset[q] = scratch[q]
+        strand_barrier()
+        span *= 2
+    total = offset[used - 1] + run_len[used - 1]
+    xp_start, wp_ = s.x_start[i], s.inv_mass[i]
+    code = wp.abs(qi[3])
+    reach2 = reach * reach
+    acc = wp.vec4(0.0)
+    run_acc = wp.vec4(0.0)  # this lane's sum within its current run, added to acc when the run ends
+    current = int(-1)
+    for j in range(lane, total, lanes):
+        q = last_run_at(offset, used, j)
+        if q != current:
+            acc += run_acc
+            run_acc = wp.vec4(0.0)
+            current = q
+        run_acc += pair_contact(s, i, run_lo[q] + j - offset[q], xp, xp_start, wp_, code, reach2, friction, delta,
+                                hits)
+    acc += run_acc
+    for c in range(4):
+        lane_sum[4 * lane + c] = acc[c]
+    strand_barrier()
+    if lane == 0:
+        for other in range(1, lanes):
+            acc += wp.vec4(lane_sum[4 * other], lane_sum[4 * other + 1], lane_sum[4 * other + 2],
+                           lane_sum[4 * other + 3])
+        if acc[3] > 0.0:
+            wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
+            wp.atomic_add(hits, i, acc[3])
 
 
 @wp.func

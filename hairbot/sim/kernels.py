@@ -634,10 +634,12 @@ STRAND_SHARED_FLOATS = 14
 """Floats per vertex of a strand's shared buffer: positions and substep-start positions (3 each), inverse
 mass, three rest values, three multipliers, comb margin."""
 SHARED_FLOAT_VIEW = "return wp::array_t<float>(t.data.ptr + first, n);"
+SHARED_INT_VIEW = "return wp::array_t<int>(t.data.ptr + first, n);"
 SHARED_VEC3_VIEW = "return wp::array_t<wp::vec3>(reinterpret_cast<wp::vec3*>(t.data.ptr + first), n);"
-"""n elements of a shared float tile's storage from float `first` on, as an array. Phases index the strand's
-buffer through such views: a tile's own element assignment ends in a block barrier, which lanes in divergent
-branches (contacts, early outs) must not reach (undefined behaviour in CUDA)."""
+"""n elements of a shared float (int) tile's storage from element `first` on, as an array. Phases index the
+strand's buffer (the contact pass its runs) through such views: a tile's own element assignment ends in a
+block barrier, which lanes in divergent branches (contacts, early outs) must not reach (undefined behaviour in
+CUDA)."""
 
 
 @wp.struct

@@ -30,6 +30,8 @@ DIVERGENCE_LIMIT_M = 5.0
 """A particle farther than this from its head counts as diverged."""
 PAPER_VERTICES = 100
 """The paper's vertices per strand, the unit of its twist gaps (10..30)."""
+CONTACT_KERNELS = ("rows", "balanced")
+"""`HairSolver(contact_kernel=...)`: the inter-strand contact pass's kernels (`hairbot.sim.contacts`)."""
 
 
 class HairInputError(HairbotError, ValueError):
@@ -115,8 +117,11 @@ class HairSolver:
     contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
     see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
     picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
-    contact_threads: threads per particle in the inter-strand contact pass, each taking every k-th row of
-    cells (default: one per row on CUDA, one on the CPU).
+    contact_kernel: "rows" (a thread per row of contact cells around a querying particle) or "balanced" (a
+    block of `contact_threads` lanes per querying particle sharing its candidates evenly; experimental, see
+    `hairbot.sim.contacts`). Both give the same bits on the CPU.
+    contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
+    row of cells, or a warp for "balanced"; one on the CPU).
     """
 
     def __init__(
@@ -133,6 +138,7 @@ class HairSolver:
         solve_registers: int | None = None,
         contact_cells_per_reach: int | None = None,
         contact_threads: int | None = None,
+        contact_kernel: str = "rows",
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -255,11 +261,15 @@ class HairSolver:
         if solve_registers is not None and not 32 <= solve_registers <= 255:
             raise ConfigError(f"solve_registers must be None or in 32..255, got {solve_registers}")
         self.solve_registers = solve_registers if self.device.is_cuda else None
+        if contact_kernel not in CONTACT_KERNELS:
+            raise ConfigError(f"contact_kernel must be one of {sorted(CONTACT_KERNELS)}, got {contact_kernel!r}")
+        self.contact_kernel = contact_kernel
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
-        self.contact_threads = contact_threads or (rows if self.device.is_cuda else 1)
-        if not 1 <= self.contact_threads <= rows:
-            raise ConfigError(f"contact_threads must be in 1..{rows} (the rows of contact cells around a "
-                              f"particle), got {self.contact_threads}")
+        most, what = (rows, "the rows of contact cells around a particle") if contact_kernel == "rows" else (
+            contacts.MAX_LANES, "a warp")
+        self.contact_threads = contact_threads or (most if self.device.is_cuda else 1)
+        if not 1 <= self.contact_threads <= most:
+            raise ConfigError(f"contact_threads must be in 1..{most} ({what}), got {self.contact_threads}")
         self._strand_params = _strand_solve_params(cfg)
         self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
@@ -368,8 +378,14 @@ class HairSolver:
             if self.contact_grid is not None:
                 grid = self.contact_grid
                 grid.build(self.x, self.x_start, self.inv_mass)
-                launch(contacts.inter_strand_contacts, (grid.count, self.contact_threads), grid.sorted, grid.delta,
-                       grid.hits, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
+                if self.contact_kernel == "rows":
+                    launch(contacts.inter_strand_contacts, (grid.count, self.contact_threads), grid.sorted,
+                           grid.delta, grid.hits, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
+                else:
+                    wp.launch(contacts.inter_strand_contacts_balanced, dim=(grid.count, self.contact_threads),
+                              block_dim=self.contact_threads, device=dev,
+                              inputs=[grid.sorted, grid.delta, grid.hits, cfg.particle_radius, cfg.hair_friction,
+                                      self.contact_threads])
                 launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, grid.delta, grid.hits,
                        grid.sorted.slot_of, cfg.relaxation, grid.strides, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
