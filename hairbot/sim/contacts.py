@@ -298,8 +298,9 @@ class ContactGrid:
 # ---------------------------------------------------------------------------------------- contact pass
 # Two kernels walk the same candidates: `inter_strand_contacts` gives each row of cells around a querying
 # particle its own thread (the default); `inter_strand_contacts_balanced` gives the particle a block whose lanes
-# share its candidates evenly (`HairSolver(contact_kernel="balanced")`). On the CPU (one thread a particle)
-# both take the candidates in the same order and give the same bits.
+# share its candidates evenly (`HairSolver(contact_kernel="balanced")`: on an H200 6-8 % faster at a stroke's
+# first loaded steps, 3.5 % slower once most of the hair moves, as in a dataset rollout). On the CPU (one
+# thread a particle) both take the candidates in the same order and give the same bits.
 MAX_ROWS = 49
 """Rows of cells along x around a particle at the most cells per reach (3): (2 n + 1)^2."""
 MAX_LANES = 32

@@ -118,8 +118,9 @@ class HairSolver:
     see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
     picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
     contact_kernel: "rows" (a thread per row of contact cells around a querying particle) or "balanced" (a
-    block of `contact_threads` lanes per querying particle sharing its candidates evenly; experimental, see
-    `hairbot.sim.contacts`). Both give the same bits on the CPU.
+    block of `contact_threads` lanes per querying particle sharing its candidates evenly, see
+    `hairbot.sim.contacts`; on an H200 6-8 % faster while little hair moves, 3.5 % slower when most does,
+    BENCHMARKS.md). Both give the same bits on the CPU.
     contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
     row of cells, or a warp for "balanced"; one on the CPU).
     """
