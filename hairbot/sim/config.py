@@ -42,7 +42,10 @@ class SimConfig:
     bending_iterations: int = 20
     twist_iterations: int = 20
     stretch_compliance: float = 0.0
-    """XPBD compliance (inverse stiffness) of the neighbour distance constraints; 0 = inextensible."""
+    """XPBD compliance (inverse stiffness) of the neighbour distance constraints; 0 = inextensible (the paper's;
+    each substep ends with the follow-the-leader sweep). Above 0 the sweep is off, and the iterations alone do
+    not hold the lengths where bending and twist constraints pull together: on the cpu-small demo stroke
+    1e-9 / 1e-5 left segments 27 % / 6 % stretched once the comb met the hair, and 1e-7 diverged."""
     bending_compliance: float = 1e-5
     """XPBD compliance of the consecutive-triplet angle constraints."""
     twist_compliance: float = 1e-5
