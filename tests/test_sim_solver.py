@@ -175,18 +175,35 @@ def test_comb_sweep_moves_the_upper_hair():
     assert np.abs(solver.positions()[0] - hair).max() > 5e-3
 
 
+def test_split_sweep_gives_the_fused_solve_bits_on_the_cpu():
+    """The follow-the-leader sweep and velocity update in kernels of their own (`split_sweep`): positions,
+    velocities, sleeping strands and the comb's load equal the fused solve's, with strands asleep and awake."""
+    hair = spiky_hair(strands=60, vertices=40, length=0.12)
+    states = []
+    for split in (False, True):
+        solver = HairSolver(hair, scheduled(), device="cpu", split_sweep=split)
+        peak = comb_sweep(solver, hair, 30)
+        state = solver.get_state()
+        states.append((state.positions, state.velocities, state.resting, peak))
+    assert states[0][3] > 0.0 and 0 < states[0][2].sum() < 60
+    for fused, split in zip(*states):
+        np.testing.assert_array_equal(fused, split)
+
+
 @pytest.mark.cuda
-@pytest.mark.parametrize("lanes, registers", [(None, None), (96, None), (None, 64)])
+@pytest.mark.parametrize("lanes, registers, split", [(None, None, False), (96, None, False), (None, 64, False),
+                                                     (None, None, True)])
 @pytest.mark.parametrize("gravity", ["always", "scheduled"])
-def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers, gravity):
+def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers, split, gravity):
     # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
     # Scheduled gravity: the strands the comb misses sleep (whole blocks return early on CUDA). A register
-    # cap spills to local memory: the same arithmetic.
+    # cap spills to local memory: the same arithmetic. The split sweep runs in kernels of its own.
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
     cfg = config() if gravity == "always" else scheduled()
     finals = []
     for device, lanes_per_strand, cap in (("cpu", None, None), ("cuda:0", lanes, registers)):
-        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand, solve_registers=cap)
+        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand, solve_registers=cap,
+                            split_sweep=split and device != "cpu")
         comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
         if gravity == "scheduled":

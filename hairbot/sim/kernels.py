@@ -830,7 +830,8 @@ def update_velocity(
 
 
 @functools.cache
-def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int | None = None) -> wp.Kernel:
+def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int | None = None,
+                  split_sweep: bool = False) -> wp.Kernel:
     """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants).
 
     `fast_math` (the solver sets it on CUDA) compiles approximate division and square root: on an H100 it
@@ -838,7 +839,10 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
     stay reproducible to the bit across versions of this code. `max_registers` caps the CUDA registers per
     thread (None: the compiler's choice, 120 on sm_90 (NVRTC, N = 100), which allows 17 one-warp blocks per
     SM; a lower cap buys occupancy with spills to local memory: 96 -> 80 B, 80 -> 144 B, 64 -> 232 B per
-    thread, most in the follow-the-leader sweep, which alone needs 14 registers more than the rest)."""
+    thread, most in the follow-the-leader sweep, which alone needs 14 registers more than the rest).
+    `split_sweep`: the kernel ends after the iterations, writing the positions back and marking the strands it
+    solved in `awake`; `sweep_strands` and `finish_strands` then run the sweep and the velocity update (the
+    sweep, serial along a strand, on one lane of 32 here, gets a thread per strand there)."""
     N = num_vertices
     M = STRAND_SHARED_FLOATS * N
 
@@ -922,6 +926,8 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         axis1 = poses.axis1[w]
         if lane == 0:
             resting[g] = int(params.sleep_at_rest != 0 and gravity_on[g] == 0)  # until a particle keeps moving
+            if wp.static(split_sweep):
+                awake[g] = 1  # solved: the split sweep and velocity update take it
         for i in range(lane, N, lanes):  # here, not in prepare_solve: sleeping strands need no head slack
             head.slack[base + i] = head_slack(x_start_s[i], head, pose, base + i)
         strand_barrier()  # lane 0's resting flag before any lane clears it; all slacks before follow-the-leader
@@ -960,15 +966,17 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
                                 margin_s[i] = -1.0  # moved: the next colour's segments through them test
                                 margin_s[i + 1] = -1.0
                     strand_barrier()
+        if wp.static(split_sweep):
+            for i in range(lane, N, lanes):
+                x[base + i] = x_s[i]
+            return
         if params.inextensible != 0:
             if lane == 0:
                 follow_the_leader(x_s, x_start_s, inv_mass_s, rest_length_s, head, tool, active, pose, pose_prev,
                                   tip0, axis0, tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base,
                                   N)
             strand_barrier()
-        rest_speed = params.rest_speed
-        if gravity_on[g] != 0:
-            rest_speed = 0.0
+        rest_speed = strand_rest_speed(params, gravity_on[g])
         for i in range(lane, N, lanes):
             update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, i, base + i, w, params.dt,
                             params.mass_scale, rest_speed)
@@ -977,6 +985,71 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
             x[base + i] = x_s[i]
 
     return solve_strands
+
+
+@wp.func
+def strand_rest_speed(params: StrandSolveParams, gravity_on: int) -> float:
+    """Below this speed a particle stops: strands with gravity never do."""
+    if gravity_on != 0:
+        return 0.0
+    return params.rest_speed
+
+
+@wp.kernel(enable_backward=False)
+def sweep_strands(
+    x: wp.array2d(dtype=wp.vec3),
+    x_start: wp.array2d(dtype=wp.vec3),
+    inv_mass: wp.array2d(dtype=float),
+    rest_length: wp.array2d(dtype=float),
+    head: HeadCollider,
+    tool: ToolCollider,
+    tool_active: wp.array(dtype=int),
+    poses: SubstepPoses,
+    rec: ContactRecord,
+    params: StrandSolveParams,
+    paused: wp.array(dtype=int),
+    awake: wp.array(dtype=int),
+    strands_per_world: int,
+):
+    """`follow_the_leader` of each strand the split solve solved (`solve_strands(split_sweep=True)`), one
+    thread per strand over its rows of the particle arrays [strands, N]."""
+    g = wp.tid()
+    w = g // strands_per_world
+    if paused[w] != 0 or awake[g] == 0:
+        return
+    N = x.shape[1]
+    follow_the_leader(x[g], x_start[g], inv_mass[g], rest_length[g], head, tool, tool_active[w] != 0,
+                      poses.head[w], poses.head_prev[w], poses.tip0[w], poses.axis0[w], poses.tip1[w], poses.axis1[w],
+                      rec, params.radius, 1.0 / params.dt, params.slip_stretch, g * N, N)
+
+
+@wp.kernel(enable_backward=False)
+def finish_strands(
+    x: wp.array(dtype=wp.vec3),
+    x_start: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    rec: ContactRecord,
+    tool_impulse: wp.array(dtype=wp.vec3),
+    gravity_on: wp.array(dtype=int),
+    params: StrandSolveParams,
+    paused: wp.array(dtype=int),
+    awake: wp.array(dtype=int),
+    resting: wp.array(dtype=int),
+    num_vertices: int,
+    strands_per_world: int,
+):
+    """The velocity update of each particle of a strand the split solve solved; a particle still moving
+    keeps its strand awake (`resting`)."""
+    p = wp.tid()
+    g = p // num_vertices
+    w = g // strands_per_world
+    if paused[w] != 0 or awake[g] == 0:
+        return
+    update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, p, p, w, params.dt, params.mass_scale,
+                    strand_rest_speed(params, gravity_on[g]))
+    if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
+        resting[g] = 0
 
 
 @wp.kernel

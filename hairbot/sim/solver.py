@@ -121,6 +121,9 @@ class HairSolver:
     block of `contact_threads` lanes per querying particle sharing its candidates evenly, see
     `hairbot.sim.contacts`; on an H200 6-8 % faster while little hair moves, 3.5 % slower when most does,
     BENCHMARKS.md). Both give the same bits on the CPU.
+    split_sweep: run the strands' follow-the-leader sweep and velocity update in kernels of their own (a thread
+    per strand, a thread per particle) instead of at the end of the strand solve, where the serial sweep runs
+    on one of the block's lanes (experimental, `kernels.solve_strands`). The same bits on the CPU.
     contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
     row of cells, or a warp for "balanced"; one on the CPU).
     """
@@ -140,6 +143,7 @@ class HairSolver:
         contact_cells_per_reach: int | None = None,
         contact_threads: int | None = None,
         contact_kernel: str = "rows",
+        split_sweep: bool = False,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
         rest = _check_positions(rest_positions)
@@ -262,6 +266,7 @@ class HairSolver:
         if solve_registers is not None and not 32 <= solve_registers <= 255:
             raise ConfigError(f"solve_registers must be None or in 32..255, got {solve_registers}")
         self.solve_registers = solve_registers if self.device.is_cuda else None
+        self.split_sweep = split_sweep
         if contact_kernel not in CONTACT_KERNELS:
             raise ConfigError(f"contact_kernel must be one of {sorted(CONTACT_KERNELS)}, got {contact_kernel!r}")
         self.contact_kernel = contact_kernel
@@ -360,7 +365,8 @@ class HairSolver:
         dev = self.device
         self.tool_impulse.zero_()
         lanes = self.lanes_per_strand
-        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda, max_registers=self.solve_registers)
+        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda, max_registers=self.solve_registers,
+                                              split_sweep=self.split_sweep)
 
         def launch(kernel, dim, *inputs):
             wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
@@ -394,12 +400,26 @@ class HairSolver:
                               self.rest_twist, self.twist_gap, self.gravity_on, self.paused, self.head_collider,
                               self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
                               self._strand_params, self.resting, self.awake, S, lanes])
+            if self.split_sweep:
+                self._sweep_and_finish(G, N)
         if cfg.gravity_mode == "scheduled":
             launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
                    self.paused, cfg.gravity_threshold, N, S)
         wp.copy(self.head_pose0, self.head_pose1)
         wp.copy(self.tool_tip0, self.tool_tip1)
         wp.copy(self.tool_axis0, self.tool_axis1)
+
+    def _sweep_and_finish(self, G: int, N: int) -> None:
+        """The split solve's follow-the-leader sweep (a thread per strand) and velocity update."""
+        dev, S = self.device, self.num_strands
+        if self._strand_params.inextensible != 0:
+            rows = [a.reshape((G, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
+            wp.launch(kernels.sweep_strands, dim=G, device=dev,
+                      inputs=[*rows, self.head_collider, self.tool_collider, self.tool_active, self.poses,
+                              self.contacts, self._strand_params, self.paused, self.awake, S])
+        wp.launch(kernels.finish_strands, dim=G * N, device=dev,
+                  inputs=[self.x, self.x_start, self.v, self.inv_mass, self.contacts, self.tool_impulse,
+                          self.gravity_on, self._strand_params, self.paused, self.awake, self.resting, N, S])
 
     def check_finite(self) -> None:
         """Raise SimulationDiverged naming the first world with a non-finite or runaway particle."""
