@@ -319,15 +319,43 @@ def int_view(t: wp.tile(dtype=int, shape=(RUN_INTS,)), first: int, n: int) -> wp
 def float_view(t: wp.tile(dtype=float, shape=(LANE_FLOATS,)), first: int, n: int) -> wp.array(dtype=float): ...
 
 
+@wp.struct
+class Query:
+    """A querying particle of the contact pass, read once by the thread (or block) that takes it."""
+
+    slot: int  # its sorted slot
+    x: wp.vec3
+    x_start: wp.vec3
+    inv_mass: float
+    code: float  # its strand's code (`strand_code`)
+    world: int
+    cell: wp.vec3i
+
+
 @wp.func
-def row_runs(s: SortedParticles, xp: wp.vec3, own: wp.vec3i, w: int, r: int, reach: float) -> wp.vec4i:
-    """The sorted slots of row r of the (2 n + 1)^2 rows of cells along x around particle xp (own: its cell)
-    that the ball of radius 2 r cuts, as runs (first, length, first, length). The cells of a row are
+def query_at(s: SortedParticles, i: int, qi: wp.vec4) -> Query:
+    """Sorted slot i as a query (qi: its tagged position, `s.x[i]`)."""
+    q = Query()
+    q.slot = i
+    q.x = position(qi)
+    q.x_start = s.x_start[i]
+    q.inv_mass = s.inv_mass[i]
+    q.code = wp.abs(qi[3])
+    q.world = s.order[i] // s.particles_per_world
+    q.cell = cell_of(q.x, s.cell_width)
+    return q
+
+
+@wp.func
+def row_runs(s: SortedParticles, q: Query, r: int, reach: float) -> wp.vec4i:
+    """The sorted slots of row r of the (2 n + 1)^2 rows of cells along x around query q's cell that the ball
+    of radius 2 r around it cuts, as runs (first, length, first, length). The cells of a row are
     consecutive slots, so their particles are one run of the sorted order, unless the grid wraps there (the
     second run; empty otherwise)."""
     n = s.cells_per_reach
     side = 2 * n + 1
     cw = s.cell_width
+    xp, own = q.x, q.cell
     row = wp.vec2i(own[1] + r % side - n, own[2] + r // side - n)
     gap_y = wp.max(wp.abs(xp[1] - (float(row[0]) + 0.5) * cw) - 0.5 * cw, 0.0)
     gap_z = wp.max(wp.abs(xp[2] - (float(row[1]) + 0.5) * cw) - 0.5 * cw, 0.0)
@@ -340,7 +368,7 @@ def row_runs(s: SortedParticles, xp: wp.vec3, own: wp.vec3i, w: int, r: int, rea
     lo, hi = int(0), int(0)
     wrapped = wp.vec2i(0, 0)  # the run before the grid wraps
     for cx in range(first, last + 1):
-        slot = cell_slot(wp.vec3i(cx, row[0], row[1]), w, s.dim)
+        slot = cell_slot(wp.vec3i(cx, row[0], row[1]), q.world, s.dim)
         start, end = int(s.start[slot]), int(s.end[slot])
         if end > start:
             if hi > lo and start != hi:  # not adjacent to the run: the grid wraps here
@@ -369,17 +397,17 @@ def last_run_at(offset: wp.array(dtype=int), runs: int, j: int) -> int:
 
 
 @wp.func
-def pair_contact(s: SortedParticles, i: int, k: int, xp: wp.vec3, xp_start: wp.vec3, wp_: float, code: float,
-                 reach2: float, friction: float, delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float)
-                 ) -> wp.vec4:
-    """Contact of moving particle i (sorted slot; xp, xp_start, wp_ and its strand code) with slot k: returns
-    its own correction and 1 (zero: no contact); scatters the partner's share to a free partner (into its slot:
-    the slots of a run lie side by side, so a query's scattered atomics hit a few cache lines). A pair of two
-    moving particles is the one's with the larger slot: the rule is symmetric (the other would find the
-    opposite correction), so each such pair is computed once."""
+def pair_contact(s: SortedParticles, q: Query, k: int, reach2: float, friction: float, delta: wp.array(dtype=wp.vec3),
+                 hits: wp.array(dtype=float)) -> wp.vec4:
+    """Contact of query q with sorted slot k: returns its own correction and 1 (zero: no contact); scatters the
+    partner's share to a free partner (into its slot: the slots of a run lie side by side, so a query's
+    scattered atomics hit a few cache lines). A pair of two moving particles is the one's with the larger
+    slot: the rule is symmetric (the other would find the opposite correction), so each such pair is computed
+    once."""
     qk = load_tagged(s.x, k)
-    if on_strand(qk, code) or (k < i and queries(qk)):
+    if on_strand(qk, q.code) or (k < q.slot and queries(qk)):
         return wp.vec4(0.0)
+    xp, xp_start, wp_ = q.x, q.x_start, q.inv_mass
     xj = position(qk)
     d = xp - xj
     # Squared distances first: most pairs within reach are no contact, and need no square root.
@@ -409,16 +437,13 @@ def pair_contact(s: SortedParticles, i: int, k: int, xp: wp.vec3, xp_start: wp.v
 
 
 @wp.func
-def contacts_in_run(s: SortedParticles, i: int, lo: int, hi: int, reach: float, friction: float,
+def contacts_in_run(s: SortedParticles, q: Query, lo: int, hi: int, reach2: float, friction: float,
                     delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float)) -> wp.vec4:
-    """Contacts of moving particle i (sorted slot) with the sorted slots lo..hi-1 (`pair_contact`): its own
-    summed correction and contact count."""
-    qi = s.x[i]
-    xp, xp_start, wp_ = position(qi), s.x_start[i], s.inv_mass[i]
-    code = wp.abs(qi[3])
+    """Contacts of query q with the sorted slots lo..hi-1 (`pair_contact`): its own summed correction and
+    contact count."""
     acc = wp.vec4(0.0)
     for k in range(lo, hi):
-        acc += pair_contact(s, i, k, xp, xp_start, wp_, code, reach * reach, friction, delta, hits)
+        acc += pair_contact(s, q, k, reach2, friction, delta, hits)
     return acc
 
 
@@ -453,16 +478,14 @@ def inter_strand_contacts(
     qi = s.x[i]
     if not queries(qi):
         return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
-    xp = position(qi)
-    w = s.order[i] // s.particles_per_world
+    q = query_at(s, i, qi)
     reach = 2.0 * radius
-    own = cell_of(xp, s.cell_width)
     side = 2 * s.cells_per_reach + 1
     acc = wp.vec4(0.0)
     for r in range(t, side * side, threads_per_particle):
-        runs = row_runs(s, xp, own, w, r, reach)
-        acc += contacts_in_run(s, i, runs[0], runs[0] + runs[1], reach, friction, delta, hits)
-        acc += contacts_in_run(s, i, runs[2], runs[2] + runs[3], reach, friction, delta, hits)
+        runs = row_runs(s, q, r, reach)
+        acc += contacts_in_run(s, q, runs[0], runs[0] + runs[1], reach * reach, friction, delta, hits)
+        acc += contacts_in_run(s, q, runs[2], runs[2] + runs[3], reach * reach, friction, delta, hits)
     if acc[3] > 0.0:
         wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
         wp.atomic_add(hits, i, acc[3])
@@ -503,53 +526,48 @@ def inter_strand_contacts_balanced(
     scratch = int_view(ints, 3 * capacity, capacity)
     sums = wp.tile_zeros(shape=(LANE_FLOATS,), dtype=float, storage="shared")
     lane_sum = float_view(sums, 0, LANE_FLOATS)
-    xp = position(qi)
-    w = s.order[i] // s.particles_per_world
+    q = query_at(s, i, qi)
     reach = 2.0 * radius
-    own = cell_of(xp, s.cell_width)
     side = 2 * s.cells_per_reach + 1
     rows = side * side
     used = 2 * rows
     for r in range(lane, rows, lanes):
-        runs = row_runs(s, xp, own, w, r, reach)
+        runs = row_runs(s, q, r, reach)
         run_lo[2 * r] = runs[0]
         run_len[2 * r] = runs[1]
         run_lo[2 * r + 1] = runs[2]
         run_len[2 * r + 1] = runs[3]
     strand_barrier()
     # Exclusive scan of the run lengths, doubling the span each round (Hillis-Steele, in place via scratch).
-    for q in range(lane, used, lanes):
-        if q == 0:
-            offset[q] = 0
+    for k in range(lane, used, lanes):
+        if k == 0:
+            offset[k] = 0
         else:
-            offset[q] = run_len[q - 1]
+            offset[k] = run_len[k - 1]
     strand_barrier()
     span = int(1)
     while span < used:
-        for q in range(lane, used, lanes):
-            scratch[q] = offset[q]
-            if q >= span:
-                scratch[q] = offset[q] + offset[q - span]
+        for k in range(lane, used, lanes):
+            scratch[k] = offset[k]
+            if k >= span:
+                scratch[k] = offset[k] + offset[k - span]
         strand_barrier()
-        for q in range(lane, used, lanes):
-            offset[q] = scratch[q]
+        for k in range(lane, used, lanes):
+            offset[k] = scratch[k]
         strand_barrier()
         span *= 2
     total = offset[used - 1] + run_len[used - 1]
-    xp_start, wp_ = s.x_start[i], s.inv_mass[i]
-    code = wp.abs(qi[3])
     reach2 = reach * reach
     acc = wp.vec4(0.0)
     run_acc = wp.vec4(0.0)  # this lane's sum within its current run, added to acc when the run ends
     current = int(-1)
     for j in range(lane, total, lanes):
-        q = last_run_at(offset, used, j)
-        if q != current:
+        run = last_run_at(offset, used, j)
+        if run != current:
             acc += run_acc
             run_acc = wp.vec4(0.0)
-            current = q
-        run_acc += pair_contact(s, i, run_lo[q] + j - offset[q], xp, xp_start, wp_, code, reach2, friction, delta,
-                                hits)
+            current = run
+        run_acc += pair_contact(s, q, run_lo[run] + j - offset[run], reach2, friction, delta, hits)
     acc += run_acc
     for c in range(4):
         lane_sum[4 * lane + c] = acc[c]

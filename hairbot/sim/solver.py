@@ -267,6 +267,8 @@ class HairSolver:
             raise ConfigError(f"solve_registers must be None or in 32..255, got {solve_registers}")
         self.solve_registers = solve_registers if self.device.is_cuda else None
         self.split_sweep = split_sweep
+        self._strand_rows = [a.reshape((W * S, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
+        """[strands, N] views of the state the split sweep walks strand by strand (`kernels.sweep_strands`)."""
         if contact_kernel not in CONTACT_KERNELS:
             raise ConfigError(f"contact_kernel must be one of {sorted(CONTACT_KERNELS)}, got {contact_kernel!r}")
         self.contact_kernel = contact_kernel
@@ -413,9 +415,8 @@ class HairSolver:
         """The split solve's follow-the-leader sweep (a thread per strand) and velocity update."""
         dev, S = self.device, self.num_strands
         if self._strand_params.inextensible != 0:
-            rows = [a.reshape((G, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
             wp.launch(kernels.sweep_strands, dim=G, device=dev,
-                      inputs=[*rows, self.head_collider, self.tool_collider, self.tool_active, self.poses,
+                      inputs=[*self._strand_rows, self.head_collider, self.tool_collider, self.tool_active, self.poses,
                               self.contacts, self._strand_params, self.paused, self.awake, S])
         wp.launch(kernels.finish_strands, dim=G * N, device=dev,
                   inputs=[self.x, self.x_start, self.v, self.inv_mass, self.contacts, self.tool_impulse,
