@@ -469,12 +469,7 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
                                 wp.get_device(device), cells_per_reach,
                                 np.full(scene["worlds"] * scene["strands"], stride, np.int32))
     grid.build(x, arr(scene["x_start"]), inv_mass)
-    inputs = [grid.sorted, grid.delta, grid.hits, scene["radius"], scene["friction"], threads]
-    if kernel == "rows":
-        wp.launch(contacts.inter_strand_contacts, (grid.count, threads), device=device, inputs=inputs)
-    else:
-        wp.launch(contacts.inter_strand_contacts_balanced, (grid.count, threads), block_dim=threads, device=device,
-                  inputs=inputs)
+    grid.collide(kernel, scene["radius"], scene["friction"], threads)
     n, particle = len(scene["x"]), grid.sorted.order.numpy()[: grid.count]  # sorted slot -> particle
     delta, count = np.zeros((n, 3), np.float32), np.zeros(n, np.float32)
     delta[particle], count[particle] = grid.delta.numpy(), grid.hits.numpy()

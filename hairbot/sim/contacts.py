@@ -294,6 +294,17 @@ class ContactGrid:
                   inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s, self.delta,
                           self.hits])
 
+    def collide(self, kernel: str, radius: float, friction: float, threads: int) -> None:
+        """The contact pass over the sorted particles (`build` first): corrections and counts into `delta`
+        and `hits`. kernel: "rows" (`inter_strand_contacts`) or "balanced" (`inter_strand_contacts_balanced`);
+        threads per querying particle."""
+        inputs = [self.sorted, self.delta, self.hits, radius, friction, threads]
+        if kernel == "rows":
+            wp.launch(inter_strand_contacts, (threads, self.count), device=self.device, inputs=inputs)
+        else:
+            wp.launch(inter_strand_contacts_balanced, (self.count, threads), block_dim=threads, device=self.device,
+                      inputs=inputs)
+
 
 # ---------------------------------------------------------------------------------------- contact pass
 # Two kernels walk the same candidates: `inter_strand_contacts` gives each row of cells around a querying
@@ -456,9 +467,12 @@ def inter_strand_contacts(
     friction: float,
     threads_per_particle: int,
 ):
-    """Particle-particle contacts between different strands, launched over (sorted slot, thread): thread t
+    """Particle-particle contacts between different strands, launched over (thread, sorted slot): thread t
     of a particle takes rows t, t + threads_per_particle, ... of the (2 n + 1)^2 rows of 2 n + 1 cells around it
-    (`ContactGrid.rows`, their runs from `row_runs`).
+    (`ContactGrid.rows`, their runs from `row_runs`). A warp is one row of 32 consecutive slots: particles of
+    the same few cells, whose rows hold nearly the same runs, so its threads loop about as long and read the
+    same candidates (launched over (slot, thread), a warp held the 25 rows of one particle and waited on the
+    longest).
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
@@ -474,7 +488,7 @@ def inter_strand_contacts(
     and one thread walking them all waited on each load in turn (on an H100 this pass was 77 % of a
     paper-scale step while combing). On the CPU one thread takes all rows.
     """
-    i, t = wp.tid()
+    t, i = wp.tid()
     qi = s.x[i]
     if not queries(qi):
         return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)

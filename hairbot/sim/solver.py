@@ -387,14 +387,7 @@ class HairSolver:
             if self.contact_grid is not None:
                 grid = self.contact_grid
                 grid.build(self.x, self.x_start, self.inv_mass)
-                if self.contact_kernel == "rows":
-                    launch(contacts.inter_strand_contacts, (grid.count, self.contact_threads), grid.sorted,
-                           grid.delta, grid.hits, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
-                else:
-                    wp.launch(contacts.inter_strand_contacts_balanced, dim=(grid.count, self.contact_threads),
-                              block_dim=self.contact_threads, device=dev,
-                              inputs=[grid.sorted, grid.delta, grid.hits, cfg.particle_radius, cfg.hair_friction,
-                                      self.contact_threads])
+                grid.collide(self.contact_kernel, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
                 launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, grid.delta, grid.hits,
                        grid.sorted.slot_of, cfg.relaxation, grid.strides, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
