@@ -47,6 +47,8 @@ class SortedParticles:
 
     order: wp.array(dtype=int)  # sorted slot -> particle
     slot_of: wp.array(dtype=int)  # contact particle -> its sorted slot (other particles: unused)
+    queries: wp.array(dtype=int)  # the slots that query (`queries`), ascending; query_count[0] of them
+    query_count: wp.array(dtype=int)
     x: wp.array(dtype=wp.vec4)  # position and, in w, its strand's code (`tagged_position`)
     x_start: wp.array(dtype=wp.vec3)
     inv_mass: wp.array(dtype=float)
@@ -154,10 +156,11 @@ def gather_sorted(
     out: SortedParticles,
     delta: wp.array(dtype=wp.vec3),
     hits: wp.array(dtype=float),
+    querying: wp.array(dtype=int),
 ):
     """Copy each contact particle into its sorted slot and mark where each occupied cell's run starts and
-    ends; clear the slot's correction sum and contact count for the pass. A contact particle stands for the m
-    vertices of its strand's stride: its inverse mass is its own over m."""
+    ends; clear the slot's correction sum and contact count for the pass; flag the slots that query. A
+    contact particle stands for the m vertices of its strand's stride: its inverse mass is its own over m."""
     i = wp.tid()
     delta[i] = wp.vec3(0.0, 0.0, 0.0)
     hits[i] = 0.0
@@ -172,8 +175,19 @@ def gather_sorted(
     moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
     g = p // num_vertices
     out.x[i] = tagged_position(xp, g, moving)
+    querying[i] = int(moving)
     out.x_start[i] = x_start[p]
     out.inv_mass[i] = inv_mass[p] / float(strides[g])
+
+
+@wp.kernel
+def list_queries(querying: wp.array(dtype=int), first: wp.array(dtype=int), count: int, out: SortedParticles):
+    """The querying slots in ascending order (first: the exclusive prefix sum of the flags), and their count."""
+    i = wp.tid()
+    if querying[i] != 0:
+        out.queries[first[i]] = i
+    if i == count - 1:
+        out.query_count[0] = first[i] + querying[i]
 
 
 def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
@@ -269,6 +283,10 @@ class ContactGrid:
         self.sorted = SortedParticles()
         self.sorted.order = wp.zeros(2 * self.count, dtype=int, device=device)
         self.sorted.slot_of = wp.zeros(num_worlds * particles_per_world, dtype=int, device=device)
+        self.sorted.queries = wp.zeros(self.count, dtype=int, device=device)
+        self.sorted.query_count = wp.zeros(1, dtype=int, device=device)
+        self.querying = wp.zeros(self.count, dtype=int, device=device)
+        self.query_first = wp.zeros(self.count, dtype=int, device=device)
         self.delta = wp.zeros(self.count, dtype=wp.vec3, device=device)
         """Per sorted slot: the summed corrections of the last contact pass (cleared by `build`)."""
         self.hits = wp.zeros(self.count, dtype=float, device=device)
@@ -292,13 +310,16 @@ class ContactGrid:
         s.end.zero_()
         wp.launch(gather_sorted, n, device=self.device,
                   inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s, self.delta,
-                          self.hits])
+                          self.hits, self.querying])
+        wp.utils.array_scan(self.querying, self.query_first, inclusive=False)
+        wp.launch(list_queries, n, device=self.device, inputs=[self.querying, self.query_first, n, s])
 
     def collide(self, kernel: str, radius: float, friction: float, threads: int) -> None:
         """The contact pass over the sorted particles (`build` first): corrections and counts into `delta`
         and `hits`. kernel: "rows" (`inter_strand_contacts`) or "balanced" (`inter_strand_contacts_balanced`);
         threads per querying particle."""
         inputs = [self.sorted, self.delta, self.hits, radius, friction, threads]
+        # Launched over every slot (a CUDA graph fixes the size); threads past the query count return.
         if kernel == "rows":
             wp.launch(inter_strand_contacts, (threads, self.count), device=self.device, inputs=inputs)
         else:
@@ -467,12 +488,12 @@ def inter_strand_contacts(
     friction: float,
     threads_per_particle: int,
 ):
-    """Particle-particle contacts between different strands, launched over (thread, sorted slot): thread t
-    of a particle takes rows t, t + threads_per_particle, ... of the (2 n + 1)^2 rows of 2 n + 1 cells around it
-    (`ContactGrid.rows`, their runs from `row_runs`). A warp is one row of 32 consecutive slots: particles of
-    the same few cells, whose rows hold nearly the same runs, so its threads loop about as long and read the
-    same candidates (launched over (slot, thread), a warp held the 25 rows of one particle and waited on the
-    longest).
+    """Particle-particle contacts between different strands, launched over (thread, query): thread t of the
+    j-th querying particle (`SortedParticles.queries`) takes rows t, t + threads_per_particle, ... of the
+    (2 n + 1)^2 rows of 2 n + 1 cells around it (`ContactGrid.rows`, their runs from `row_runs`). A warp is
+    one row of 32 queries in cell order: particles of the same few cells, whose rows hold nearly the same
+    runs, so its threads loop about as long and read the same candidates (launched over (slot, thread), a
+    warp held the 25 rows of one particle and waited on the longest, and most warps held no query).
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
@@ -488,11 +509,11 @@ def inter_strand_contacts(
     and one thread walking them all waited on each load in turn (on an H100 this pass was 77 % of a
     paper-scale step while combing). On the CPU one thread takes all rows.
     """
-    t, i = wp.tid()
-    qi = s.x[i]
-    if not queries(qi):
-        return  # (a non-finite particle sits FAR_AWAY: none of its cells holds a partner)
-    q = query_at(s, i, qi)
+    t, j = wp.tid()
+    if j >= s.query_count[0]:
+        return
+    i = s.queries[j]
+    q = query_at(s, i, s.x[i])
     reach = 2.0 * radius
     side = 2 * s.cells_per_reach + 1
     acc = wp.vec4(0.0)
@@ -528,10 +549,10 @@ def inter_strand_contacts_balanced(
     to its partner (`pair_contact`). Corrections and contacts are summed per sorted slot (`ContactGrid.delta`,
     `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
     """
-    i, lane = wp.tid()
-    qi = s.x[i]
-    if not queries(qi):
-        return  # the whole block: i is the block's particle (a non-finite one sits FAR_AWAY: no partners)
+    j, lane = wp.tid()
+    if j >= s.query_count[0]:
+        return  # the whole block
+    i = s.queries[j]
     ints = wp.tile_zeros(shape=(RUN_INTS,), dtype=int, storage="shared")
     capacity = 2 * MAX_ROWS  # runs: two a row
     run_lo = int_view(ints, 0, capacity)
@@ -540,7 +561,7 @@ def inter_strand_contacts_balanced(
     scratch = int_view(ints, 3 * capacity, capacity)
     sums = wp.tile_zeros(shape=(LANE_FLOATS,), dtype=float, storage="shared")
     lane_sum = float_view(sums, 0, LANE_FLOATS)
-    q = query_at(s, i, qi)
+    q = query_at(s, i, s.x[i])
     reach = 2.0 * radius
     side = 2 * s.cells_per_reach + 1
     rows = side * side
