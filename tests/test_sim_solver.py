@@ -646,6 +646,27 @@ def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
             np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
+def test_contact_grid_lists_the_moving_free_slots_in_cell_order():
+    """The contact pass takes the j-th query (`SortedParticles.queries`): exactly the sorted slots of free
+    particles that left their substep start by more than MOVING_M, ascending, and their count."""
+    import warp as wp
+
+    from hairbot.sim import contacts
+
+    scene = dense_contact_scene(worlds=2)
+    arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device="cpu")  # noqa: E731
+    grid = contacts.ContactGrid(2, scene["strands"], scene["vertices"], scene["radius"], wp.get_device("cpu"))
+    for x in (scene["x"], scene["x_start"]):  # most moving; then none
+        grid.build(arr(x), arr(scene["x_start"]), arr(scene["inv_mass"], float))
+        order = grid.sorted.order.numpy()[: grid.count]
+        moved = np.linalg.norm(x[order] - scene["x_start"][order], axis=1) > float(contacts.MOVING_M)
+        expected = np.flatnonzero(moved & (scene["inv_mass"][order] > 0))
+        count = int(grid.sorted.query_count.numpy()[0])
+        assert count == len(expected)
+        np.testing.assert_array_equal(grid.sorted.queries.numpy()[:count], expected)
+    assert count == 0
+
+
 def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     import warp as wp
 

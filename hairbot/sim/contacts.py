@@ -535,8 +535,9 @@ def inter_strand_contacts_balanced(
     friction: float,
     lanes: int,
 ):
-    """Particle-particle contacts between different strands, one thread block of `lanes` threads per sorted
-    slot (launch dim (slots, lanes), block_dim = lanes): the block's lanes find the runs of sorted slots
+    """Particle-particle contacts between different strands, one thread block of `lanes` threads per querying
+    particle (the j-th of `SortedParticles.queries`; launch dim (slots, lanes), block_dim = lanes, blocks past
+    the query count return): the block's lanes find the runs of sorted slots
     in the (2 n + 1)^2 rows of cells around the particle (`row_runs`), number their candidates one after
     another and take every lanes-th of them. Before, each thread walked one row's runs, and a warp waited on
     its longest: on an H200 7 of a warp's 32 threads did work on average (Nsight Compute). On the CPU one

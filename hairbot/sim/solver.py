@@ -123,7 +123,8 @@ class HairSolver:
     BENCHMARKS.md). Both give the same bits on the CPU.
     split_sweep: run the strands' follow-the-leader sweep and velocity update in kernels of their own (a thread
     per strand, a thread per particle) instead of at the end of the strand solve, where the serial sweep runs
-    on one of the block's lanes (experimental, `kernels.solve_strands`). The same bits on the CPU.
+    on one of the block's lanes (experimental, `kernels.solve_strands`: on an H200 3 % faster at B = 32 and 12 %
+    slower at B = 1 while the comb first loads the hair, BENCHMARKS.md). The same bits on the CPU.
     contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
     row of cells, or a warp for "balanced"; one on the CPU).
     """
