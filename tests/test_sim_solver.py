@@ -730,6 +730,7 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
     row = json.loads(out.read_text())["rows"][0]
     assert row["steps_per_s"] > 0 and 0 < row["comb_in_hair_from_step"] < 120 and row["timed_from_step"] == 121
     assert 0.0 < row["moving_fraction"] <= 1.0
+    assert 0.0 < row["query_fraction"] <= 1.0 and 0.0 <= row["gravity_fraction"] <= 1.0
     kernels = row["kernel_ms_per_step"]
     assert {"solve_strands", "integrate"} <= set(kernels) and all(ms >= 0.0 for ms in kernels.values())
 

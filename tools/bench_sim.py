@@ -6,8 +6,9 @@
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
 combing, not resting hair (the warm-up runs the stroke up to there), or at `--from-step K` if later: a dataset
 rollout spends most of its steps with most of the hair moving (at step 150 of the demo stroke ~90 % of the
-paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share (what a
-whole dataset rollout costs: `tools/profile_rollout.py`). On CUDA it is timed with and without CUDA graph
+paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share, the
+share of contact particles that query and the share of strands with gravity (gravity scheduling cascades
+through dense hair: BENCHMARKS.md); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA it is timed with and without CUDA graph
 capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
 per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
 rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
@@ -144,6 +145,8 @@ def main() -> None:
             "comb_in_hair_from_step": contact_step,
             "timed_from_step": first_timed,
             "moving_fraction": moving_fraction(solver),
+            "query_fraction": query_fraction(solver),
+            "gravity_fraction": float(solver.gravity_flags()[~solver.paused_worlds()].mean()),
             "ms_per_step": sec * 1e3,
             "steps_per_s": 1.0 / sec,
             "world_steps_per_s": worlds / sec,
@@ -160,7 +163,8 @@ def main() -> None:
             f"contacts={solver.contact_kernel} threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
             f"({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
-            f"({100 * row['moving_fraction']:.0f} % moving): "
+            f"({100 * row['moving_fraction']:.0f} % moving, {100 * row['query_fraction']:.0f} % of the contact particles "
+            f"querying, {100 * row['gravity_fraction']:.0f} % of the strands with gravity): "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "
             f"{row['particle_substep_iterations_per_s']:.3g} particle-substep-iter/s  "
@@ -169,6 +173,12 @@ def main() -> None:
         for name, ms in row.get("kernel_ms_per_step", {}).items():
             print(f"      {name:40s} {ms:8.3f} ms/step")
         write_result(args, device, rows)  # after every row: a run cut short keeps what it measured
+
+
+def query_fraction(solver: HairSolver) -> float:
+    """Share of the contact particles that looked for partners in the last substep (the contact pass's work)."""
+    grid = solver.contact_grid
+    return float(grid.sorted.query_count.numpy()[0]) / grid.count if grid else 0.0
 
 
 def write_result(args: argparse.Namespace, device, rows: list[dict]) -> None:
