@@ -84,7 +84,9 @@ class SimConfig:
     paper gives no value; ours is the paper's particle radius. At 2 mm the nudges a strand gets from its
     disturbed neighbours turned its gravity on, it sagged from its (non-equilibrium) rest shape and nudged
     the next ones: in a CPU dataset run (long_straight_middle, 200 strands) 24 of 40 candidate transitions
-    were such head-wide cascades, 11 at 5 mm."""
+    were such head-wide cascades, 11 at 5 mm. At paper scale (2,000 x 100) 5 mm still cascades: by step 150 of
+    the demo stroke 70 % of the strands have gravity, 11 % touched the comb (1 cm: 43 %, 2 cm: 31 %;
+    BENCHMARKS.md)."""
     rest_speed: float = 0.001
     """Particles of strands without gravity that end a substep slower than this, m/s, stop (ours: the static
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
