@@ -302,6 +302,9 @@ class ContactGrid:
         self.sorted.particles_per_world = particles_per_world
 
     def build(self, x: wp.array, x_start: wp.array, inv_mass: wp.array) -> None:
+        """Sort the contact particles by cell, copy them in that order and list the querying slots. On CUDA the
+        query list's scan takes stream-ordered temporary memory: a captured step needs Warp's memory pool
+        (on by default where the driver has one)."""
         s, n = self.sorted, self.count
         wp.launch(cell_keys, n, device=self.device,
                   inputs=[x, self.members, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order])
