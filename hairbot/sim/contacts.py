@@ -47,7 +47,7 @@ class SortedParticles:
 
     order: wp.array(dtype=int)  # sorted slot -> particle
     slot_of: wp.array(dtype=int)  # contact particle -> its sorted slot (other particles: unused)
-    queries: wp.array(dtype=int)  # the slots that query (`queries`), ascending; query_count[0] of them
+    queries: wp.array(dtype=int)  # the slots whose tag says they query (`queries(x)`), ascending; query_count[0]
     query_count: wp.array(dtype=int)
     x: wp.array(dtype=wp.vec4)  # position and, in w, its strand's code (`tagged_position`)
     x_start: wp.array(dtype=wp.vec3)
