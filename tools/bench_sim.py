@@ -8,9 +8,9 @@ combing, not resting hair (the warm-up runs the stroke up to there), or at `--fr
 rollout spends most of its steps with most of the hair moving (at step 150 of the demo stroke ~90 % of the
 paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share, the
 share of contact particles that query and the share of strands with gravity (gravity scheduling cascades
-through dense hair: BENCHMARKS.md); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA it is timed with and without CUDA graph
-capture. Two steps are profiled per kernel (CUDA activity timing; on the CPU, wall time
-per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
+through dense hair: BENCHMARKS.md); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA
+it is timed with and without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on
+the CPU, wall time per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
 rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
 shows how far from memory-bound the solver is.
 """
@@ -163,8 +163,8 @@ def main() -> None:
             f"contacts={solver.contact_kernel} threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
             f"({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
-            f"({100 * row['moving_fraction']:.0f} % moving, {100 * row['query_fraction']:.0f} % of the contact particles "
-            f"querying, {100 * row['gravity_fraction']:.0f} % of the strands with gravity): "
+            f"({100 * row['moving_fraction']:.0f} % moving, {100 * row['query_fraction']:.0f} % of the contact "
+            f"particles querying, {100 * row['gravity_fraction']:.0f} % of the strands with gravity): "
             f"{row['ms_per_step']:8.2f} ms/step  {row['steps_per_s']:8.1f} steps/s  "
             f"{row['world_steps_per_s']:9.1f} world-steps/s  "
             f"{row['particle_substep_iterations_per_s']:.3g} particle-substep-iter/s  "
