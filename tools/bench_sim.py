@@ -10,9 +10,9 @@ paper-scale hair moves, against a few % when the comb first loads it); rows repo
 share of contact particles that query and the share of strands with gravity (gravity scheduling cascades
 through dense hair: BENCHMARKS.md); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA
 it is timed with and without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on
-the CPU, wall time per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every particle's state and
-rest data read and written once per substep) by the measured time: the distance to the card's bandwidth
-shows how far from memory-bound the solver is.
+the CPU, wall time per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every
+particle's state and rest data read and written once per substep) by the measured time: the distance to the
+card's bandwidth shows how far from memory-bound the solver is.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ import warp as wp
 
 from hairbot.sim import HairSolver, SimConfig
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
-from hairbot.sim.profile import kernel_times, moving_fraction
+from hairbot.sim.contacts import CONTACT_KERNELS
+from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
 from hairbot.sim.rollout import tool_pose_at
-from hairbot.sim.solver import CONTACT_KERNELS
 
 BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 """Least traffic per particle and substep: x, v, x_start read+written; inv mass and three rest values read;
@@ -173,12 +173,6 @@ def main() -> None:
         for name, ms in row.get("kernel_ms_per_step", {}).items():
             print(f"      {name:40s} {ms:8.3f} ms/step")
         write_result(args, device, rows)  # after every row: a run cut short keeps what it measured
-
-
-def query_fraction(solver: HairSolver) -> float:
-    """Share of the contact particles that looked for partners in the last substep (the contact pass's work)."""
-    grid = solver.contact_grid
-    return float(grid.sorted.query_count.numpy()[0]) / grid.count if grid else 0.0
 
 
 def write_result(args: argparse.Namespace, device, rows: list[dict]) -> None:

@@ -250,6 +250,11 @@ def cells_per_reach(rest_positions: np.ndarray, radius: float) -> int:
     return 2 if len(cells) / occupied >= DENSE_PARTICLES_PER_CELL else 1
 
 
+CONTACT_KERNELS = ("rows", "balanced")
+"""The contact pass's kernels (`ContactGrid.collide`, `HairSolver(contact_kernel=...)`): `inter_strand_contacts`,
+`inter_strand_contacts_balanced`."""
+
+
 class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
@@ -319,8 +324,7 @@ class ContactGrid:
 
     def collide(self, kernel: str, radius: float, friction: float, threads: int) -> None:
         """The contact pass over the sorted particles (`build` first): corrections and counts into `delta`
-        and `hits`. kernel: "rows" (`inter_strand_contacts`) or "balanced" (`inter_strand_contacts_balanced`);
-        threads per querying particle."""
+        and `hits`. kernel: one of `CONTACT_KERNELS`; threads per querying particle."""
         inputs = [self.sorted, self.delta, self.hits, radius, friction, threads]
         # Launched over every slot (a CUDA graph fixes the size); threads past the query count return.
         if kernel == "rows":

@@ -55,6 +55,12 @@ def _cpu_kernel_times(solver: HairSolver, steps: int) -> dict[str, float]:
     return dict(sorted(totals.items(), key=lambda kv: -kv[1]))
 
 
+def query_fraction(solver: HairSolver) -> float:
+    """Share of the contact particles that looked for partners in the last substep (the contact pass's work)."""
+    grid = solver.contact_grid
+    return float(grid.sorted.query_count.numpy()[0]) / grid.count if grid else 0.0
+
+
 def moving_fraction(solver: HairSolver) -> float:
     """Share of the particles of the running (not paused) worlds that moved in the last substep: those query
     the contact grid, and their strands are solved."""

@@ -30,8 +30,6 @@ DIVERGENCE_LIMIT_M = 5.0
 """A particle farther than this from its head counts as diverged."""
 PAPER_VERTICES = 100
 """The paper's vertices per strand, the unit of its twist gaps (10..30)."""
-CONTACT_KERNELS = ("rows", "balanced")
-"""`HairSolver(contact_kernel=...)`: the inter-strand contact pass's kernels (`hairbot.sim.contacts`)."""
 
 
 class HairInputError(HairbotError, ValueError):
@@ -270,8 +268,9 @@ class HairSolver:
         self.split_sweep = split_sweep
         self._strand_rows = [a.reshape((W * S, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
         """[strands, N] views of the state the split sweep walks strand by strand (`kernels.sweep_strands`)."""
-        if contact_kernel not in CONTACT_KERNELS:
-            raise ConfigError(f"contact_kernel must be one of {sorted(CONTACT_KERNELS)}, got {contact_kernel!r}")
+        if contact_kernel not in contacts.CONTACT_KERNELS:
+            raise ConfigError(f"contact_kernel must be one of {sorted(contacts.CONTACT_KERNELS)}, "
+                              f"got {contact_kernel!r}")
         self.contact_kernel = contact_kernel
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
         most, what = (rows, "the rows of contact cells around a particle") if contact_kernel == "rows" else (
