@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import warp as wp
 
 from hairbot.errors import ConfigError, SimulationDiverged
 from hairbot.head import default_head
@@ -151,6 +152,23 @@ def test_cuda_matches_cpu():
     cpu = run(HairSolver(hair, config(), device="cpu"), 10)
     gpu = run(HairSolver(hair, config(), device="cuda:0"), 10)
     np.testing.assert_allclose(gpu, cpu, atol=1e-4)
+
+
+@pytest.mark.cuda
+def test_cuda_graph_needs_the_memory_pool_and_replays_the_uncaptured_step():
+    hair = spiky_hair()
+    eager = run(HairSolver(hair, config(), device="cuda:0", use_graph=False), 10)
+    captured = run(HairSolver(hair, config(), device="cuda:0", use_graph=True), 10)
+    np.testing.assert_allclose(captured, eager, atol=1e-5)
+    device = wp.get_device("cuda:0")
+    pooled = wp.is_mempool_enabled(device)
+    try:
+        wp.set_mempool_enabled(device, False)
+        with pytest.raises(ConfigError, match="memory pool"):
+            HairSolver(hair, config(), device="cuda:0", use_graph=True)
+        assert not HairSolver(hair, config(), device="cuda:0")._use_graph  # the default steps uncaptured
+    finally:
+        wp.set_mempool_enabled(device, pooled)
 
 
 def comb_sweep(solver: HairSolver, hair: np.ndarray, steps: int) -> float:

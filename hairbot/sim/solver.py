@@ -4,7 +4,7 @@ A world is one head with its hair and one comb. All worlds share the strand coun
 are stepped by the same launches (batched); rest data is per particle, so worlds may hold different
 hairstyles. Positions are simulated in the world frame; roots follow each world's head pose
 (`set_head_pose`), and the comb follows `set_tool`, interpolated across the substeps of a step.
-On CUDA the whole step is captured once in a CUDA graph and replayed.
+On CUDA the whole step is captured once in a CUDA graph and replayed (where Warp's memory pool is on: the default).
 
 Internally each world is simulated in its *solver frame*: the world frame re-centred on that world's initial
 head pose. Positions stay near the origin, where float32 resolves ~1e-8 m; in world coordinates half a metre
@@ -279,7 +279,13 @@ class HairSolver:
         if not 1 <= self.contact_threads <= most:
             raise ConfigError(f"contact_threads must be in 1..{most} ({what}), got {self.contact_threads}")
         self._strand_params = _strand_solve_params(cfg)
-        self._use_graph = self.device.is_cuda if use_graph is None else (use_graph and self.device.is_cuda)
+        # The captured step allocates stream-ordered temporaries (the contact grid's sort and scan): a CUDA
+        # graph can hold those only with Warp's memory pool, on by default where the driver has one.
+        pooled = self.device.is_cuda and wp.is_mempool_enabled(self.device)
+        if use_graph and self.device.is_cuda and not pooled:
+            raise ConfigError(f"use_graph: capturing the step needs Warp's memory pool on {self.device} "
+                              "(wp.set_mempool_enabled(device, True)), which is off; pass use_graph=False")
+        self._use_graph = pooled if use_graph is None else (use_graph and self.device.is_cuda)
         self._graph = None
 
     # ------------------------------------------------------------------------------------------ inputs
