@@ -475,7 +475,7 @@ def dense_contact_scene(worlds: int = 1) -> dict:
 
 
 def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1,
-                             stride: int = 1, kernel: str = "rows") -> tuple[np.ndarray, np.ndarray]:
+                             stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
     import warp as wp
 
@@ -487,7 +487,7 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
                                 wp.get_device(device), cells_per_reach,
                                 np.full(scene["worlds"] * scene["strands"], stride, np.int32))
     grid.build(x, arr(scene["x_start"]), inv_mass)
-    grid.collide(kernel, scene["radius"], scene["friction"], threads)
+    grid.collide(scene["radius"], scene["friction"], threads)
     n, particle = len(scene["x"]), grid.sorted.order.numpy()[: grid.count]  # sorted slot -> particle
     delta, count = np.zeros((n, 3), np.float32), np.zeros(n, np.float32)
     delta[particle], count[particle] = grid.delta.numpy(), grid.hits.numpy()
@@ -544,18 +544,6 @@ def test_contact_pass_finds_every_pair_and_correction_of_brute_force():
     same = c == c_ref
     assert same.mean() > 0.999, (~same).sum()
     np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
-
-
-def test_balanced_contact_pass_gives_the_row_pass_bits_on_the_cpu():
-    """The block-per-particle pass (`contact_kernel="balanced"`) takes a particle's candidates in the rows'
-    order on the CPU: the same sums to the bit, at every cell size and stride."""
-    scene = dense_contact_scene(worlds=2)
-    for cells_per_reach, stride in ((1, 1), (2, 1), (3, 1), (2, 3)):
-        rows = inter_strand_corrections(scene, "cpu", 1, cells_per_reach, stride)
-        balanced = inter_strand_corrections(scene, "cpu", 1, cells_per_reach, stride, kernel="balanced")
-        assert rows[1].sum() > 0
-        for a, b in zip(rows, balanced):
-            np.testing.assert_array_equal(a, b)
 
 
 def test_contact_particles_are_strided_back_from_each_tip_within_the_spacing():
@@ -657,10 +645,10 @@ def test_cuda_contact_pass_finds_the_pairs_and_corrections_of_brute_force():
     scene = dense_contact_scene(worlds=2)
     for stride in (1, 3):
         d_ref, c_ref = brute_force_corrections(scene, stride)
-        for kernel, threads in (("rows", 25), ("balanced", 32), ("balanced", 7)):
-            d, c = inter_strand_corrections(scene, "cuda:0", threads, cells_per_reach=2, stride=stride, kernel=kernel)
+        for cells, threads in ((2, 25), (2, 7), (1, 9)):  # half-width cells (one world), full-width (batches)
+            d, c = inter_strand_corrections(scene, "cuda:0", threads, cells_per_reach=cells, stride=stride)
             same = c == c_ref  # CUDA contracts multiply-adds (FMA): a pair at its contact distance may go either way
-            assert same.mean() > 0.999, (kernel, (~same).sum())
+            assert same.mean() > 0.999, (cells, threads, (~same).sum())
             np.testing.assert_allclose(d[same], d_ref[same], atol=2e-6)
 
 
@@ -696,14 +684,14 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     rng = np.random.default_rng(1)
     assert contacts.cells_per_reach(rng.uniform(0.0, 0.02, (1000, 3)), 0.005) == 2  # 125 per 1 cm cell: dense
     assert contacts.cells_per_reach(rng.uniform(0.0, 1.0, (1000, 3)), 0.005) == 1  # about one per cell: sparse
+    dense = rng.uniform(0.0, 0.02, (1000, 3))  # on CUDA a large batch fills the device with full-width cells
+    assert contacts.cells_per_reach(dense, 0.005, contacts.CUDA_FULL_CELLS_FROM - 1, cuda=True) == 2
+    assert contacts.cells_per_reach(dense, 0.005, contacts.CUDA_FULL_CELLS_FROM, cuda=True) == 1
+    assert contacts.cells_per_reach(dense, 0.005, contacts.CUDA_FULL_CELLS_FROM, cuda=False) == 2
     hair = spiky_hair(strands=20, vertices=8, length=0.05)
     assert HairSolver(hair, scheduled(), device="cpu").contact_threads == 1
     with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.9 \(the rows of contact cells"):
         HairSolver(hair, scheduled(), device="cpu", contact_threads=10)
-    with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.32 \(a warp\)"):
-        HairSolver(hair, scheduled(), device="cpu", contact_threads=33, contact_kernel="balanced")
-    with pytest.raises(ConfigError, match="contact_kernel must be one of"):
-        HairSolver(hair, scheduled(), device="cpu", contact_kernel="tiles")
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     with pytest.raises(ConfigError, match="strands a solver's contact pass can tell apart"):

@@ -28,7 +28,6 @@ import warp as wp
 
 from hairbot.sim import HairSolver, SimConfig
 from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
-from hairbot.sim.contacts import CONTACT_KERNELS
 from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
 from hairbot.sim.rollout import tool_pose_at
 
@@ -39,7 +38,7 @@ three multipliers written+read; contact record written+read. (The contact grid's
 
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
                 cells: int | None, threads: int | None, spacing: float | None, registers: int | None,
-                contact_kernel: str, split: bool) -> HairSolver:
+                split: bool) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
     if spacing is not None:
         cfg = cfg.replace(contact_spacing=spacing)
@@ -49,7 +48,7 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
     rest = np.repeat(hair.positions[None], worlds, axis=0)
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
                       lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads,
-                      solve_registers=registers, contact_kernel=contact_kernel, split_sweep=split)
+                      solve_registers=registers, split_sweep=split)
 
 
 def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
@@ -103,8 +102,6 @@ def main() -> None:
                         help="threads per particle in the contact pass to compare (HairSolver.contact_threads)")
     parser.add_argument("--split-sweep", nargs="+", choices=("on", "off"), default=["off"],
                         help="HairSolver.split_sweep: the follow-the-leader sweep in its own kernel (both: compare)")
-    parser.add_argument("--contact-kernel", nargs="+", choices=CONTACT_KERNELS, default=["rows"],
-                        help="inter-strand contact kernels to compare (HairSolver.contact_kernel)")
     parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
                         help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
                              "the preset's)")
@@ -116,15 +113,14 @@ def main() -> None:
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None, kernel, split == "on")
-               for w in args.worlds for kernel in args.contact_kernel for split in args.split_sweep
+    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None, split == "on")
+               for w in args.worlds for split in args.split_sweep
                for lanes in (args.lanes if device.is_cuda else [None])
                for regs in (args.solve_registers if device.is_cuda else [0]) for sleep in args.sleep
                for cells in args.contact_cells for threads in args.contact_threads
                for spacing in args.contact_spacing for g in ([mode == "on" for mode in args.graph] if device.is_cuda else [False])]
-    for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, kernel, split in configs:
-        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, kernel,
-                             split)
+    for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, split in configs:
+        solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, split)
         sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)
         cfg = solver.config
         particles = worlds * solver.num_strands * solver.num_vertices
@@ -136,7 +132,6 @@ def main() -> None:
             "split_sweep": solver.split_sweep,
             "sleep_at_rest": sleep,
             "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
-            "contact_kernel": solver.contact_kernel,
             "contact_threads": solver.contact_threads,
             "contact_spacing": cfg.contact_spacing,
             "contact_particles": solver.contact_grid.count if solver.contact_grid else 0,
@@ -160,7 +155,7 @@ def main() -> None:
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
             f"regs={solver.solve_registers or 'auto'} split={'on ' if solver.split_sweep else 'off'} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
-            f"contacts={solver.contact_kernel} threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
+            f"contact threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
             f"({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
             f"({100 * row['moving_fraction']:.0f} % moving, {100 * row['query_fraction']:.0f} % of the contact "

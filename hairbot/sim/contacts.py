@@ -23,7 +23,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
-from hairbot.sim.kernels import EPS, SHARED_FLOAT_VIEW, SHARED_INT_VIEW, SLACK_ROUNDING, is_finite3, strand_barrier
+from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3
 
 MOVING_M = wp.constant(1.0e-6)
 """A particle whose prediction left its substep start by more than this counts as moving (~0.5 mm/s): only
@@ -237,22 +237,30 @@ DENSE_PARTICLES_PER_CELL = 8.0
 """Particles per occupied cell of one contact distance from which half-width cells pay (`cells_per_reach`)."""
 
 
-def cells_per_reach(rest_positions: np.ndarray, radius: float) -> int:
-    """Grid cells per contact distance for a hairstyle: 2 in dense hair, 1 in sparse hair.
+CUDA_FULL_CELLS_FROM = 400_000
+"""Contact particles (all worlds) from which full-width cells pay on CUDA whatever the density (`cells_per_reach`)."""
 
-    Half-width cells hold half the candidates beyond reach but cost 5 lookups a row instead of 3: on the CPU
-    the paper's 2K x 100 strands (22-77 particles per occupied 1 cm cell) run their contacts 16 % faster
-    with them, cpu-small's 200 x 32 (about one particle per 4 mm cell) twice as slowly (BENCHMARKS.md).
+
+def cells_per_reach(rest_positions: np.ndarray, radius: float, contact_particles: int = 0,
+                    cuda: bool = False) -> int:
+    """Grid cells per contact distance for a hairstyle: 2 in dense hair, 1 in sparse hair and in large batches
+    on CUDA.
+
+    Half-width cells hold half the candidates beyond reach but cost 5 lookups a row instead of 3 and 25 rows
+    instead of 9: on the CPU the paper's 2K x 100 strands (22-77 particles per occupied 1 cm cell) run their
+    contacts 16 % faster with them, cpu-small's 200 x 32 (about one particle per 4 mm cell) twice as slowly.
+    On CUDA the extra rows are extra threads, which hide latency while few particles query and cost issue
+    slots once the queries fill the device: on an H200, one paper world (101,750 contact particles) ran 18 %
+    faster with half-width cells at the first loaded steps (+-2 % with the hair moving), 8 worlds (814,000)
+    1-11 % and 32 worlds 9-14 % faster with full-width cells (BENCHMARKS.md). rest_positions: the first
+    world's contact particles; contact_particles: those of all worlds.
     """
+    if cuda and contact_particles >= CUDA_FULL_CELLS_FROM:
+        return 1
     points = np.asarray(rest_positions, dtype=np.float64).reshape(-1, 3)
     cells = np.floor(points[np.isfinite(points).all(axis=1)] / (2.0 * radius)).astype(np.int64)
     occupied = len(np.unique(cells, axis=0)) if len(cells) else 1
     return 2 if len(cells) / occupied >= DENSE_PARTICLES_PER_CELL else 1
-
-
-CONTACT_KERNELS = ("rows", "balanced")
-"""The contact pass's kernels (`ContactGrid.collide`, `HairSolver(contact_kernel=...)`): `inter_strand_contacts`,
-`inter_strand_contacts_balanced`."""
 
 
 class ContactGrid:
@@ -322,45 +330,18 @@ class ContactGrid:
         wp.utils.array_scan(self.querying, self.query_first, inclusive=False)
         wp.launch(list_queries, n, device=self.device, inputs=[self.querying, self.query_first, n, s])
 
-    def collide(self, kernel: str, radius: float, friction: float, threads: int) -> None:
+    def collide(self, radius: float, friction: float, threads: int) -> None:
         """The contact pass over the sorted particles (`build` first): corrections and counts into `delta`
-        and `hits`. kernel: one of `CONTACT_KERNELS`; threads per querying particle."""
-        inputs = [self.sorted, self.delta, self.hits, radius, friction, threads]
+        and `hits`; threads per querying particle (at most `rows`)."""
         # Launched over every slot (a CUDA graph fixes the size); threads past the query count return.
-        if kernel == "rows":
-            wp.launch(inter_strand_contacts, (threads, self.count), device=self.device, inputs=inputs)
-        else:
-            wp.launch(inter_strand_contacts_balanced, (self.count, threads), block_dim=threads, device=self.device,
-                      inputs=inputs)
+        wp.launch(inter_strand_contacts, (threads, self.count), device=self.device,
+                  inputs=[self.sorted, self.delta, self.hits, radius, friction, threads])
 
 
 # ---------------------------------------------------------------------------------------- contact pass
-# Two kernels walk the same candidates: `inter_strand_contacts` gives each row of cells around a querying
-# particle its own thread (the default); `inter_strand_contacts_balanced` gives the particle a block whose lanes
-# share its candidates evenly (`HairSolver(contact_kernel="balanced")`: on an H200 6-8 % faster at a stroke's
-# first loaded steps, 3.5 % slower once most of the hair moves, as in a dataset rollout). On the CPU (one
-# thread a particle) both take the candidates in the same order and give the same bits.
-MAX_ROWS = 49
-"""Rows of cells along x around a particle at the most cells per reach (3): (2 n + 1)^2."""
-MAX_LANES = 32
-"""Threads per querying particle in the contact pass, at most (`HairSolver.contact_threads`): one warp."""
-RUN_INTS = 4 * 2 * MAX_ROWS
-"""The contact pass block's shared ints: start, length, offset and a scan buffer for two runs a row."""
-LANE_FLOATS = 4 * MAX_LANES
-"""The contact pass block's shared floats: each lane's summed correction and contact count."""
-
-
-@wp.func_native(SHARED_INT_VIEW)
-def int_view(t: wp.tile(dtype=int, shape=(RUN_INTS,)), first: int, n: int) -> wp.array(dtype=int): ...
-
-
-@wp.func_native(SHARED_FLOAT_VIEW)
-def float_view(t: wp.tile(dtype=float, shape=(LANE_FLOATS,)), first: int, n: int) -> wp.array(dtype=float): ...
-
-
 @wp.struct
 class Query:
-    """A querying particle of the contact pass, read once by the thread (or block) that takes it."""
+    """A querying particle of the contact pass, read once by each thread that takes it."""
 
     slot: int  # its sorted slot
     x: wp.vec3
@@ -419,20 +400,6 @@ def row_runs(s: SortedParticles, q: Query, r: int, reach: float) -> wp.vec4i:
     if wrapped[1] > 0:
         return wp.vec4i(wrapped[0], wrapped[1], lo, hi - lo)
     return wp.vec4i(lo, hi - lo, 0, 0)
-
-
-@wp.func
-def last_run_at(offset: wp.array(dtype=int), runs: int, j: int) -> int:
-    """The last run whose first candidate (exclusive prefix of the lengths) is at or before candidate j: the
-    run holding j (empty runs before it share its offset)."""
-    lo, hi = int(0), runs - 1
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if offset[mid] <= j:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo
 
 
 @wp.func
@@ -531,97 +498,6 @@ def inter_strand_contacts(
     if acc[3] > 0.0:
         wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
         wp.atomic_add(hits, i, acc[3])
-
-
-@wp.kernel(module="unique", enable_backward=False)
-def inter_strand_contacts_balanced(
-    s: SortedParticles,
-    delta: wp.array(dtype=wp.vec3),
-    hits: wp.array(dtype=float),
-    radius: float,
-    friction: float,
-    lanes: int,
-):
-    """Particle-particle contacts between different strands, one thread block of `lanes` threads per querying
-    particle (the j-th of `SortedParticles.queries`; launch dim (slots, lanes), block_dim = lanes, blocks past
-    the query count return): the block's lanes find the runs of sorted slots
-    in the (2 n + 1)^2 rows of cells around the particle (`row_runs`), number their candidates one after
-    another and take every lanes-th of them. Before, each thread walked one row's runs, and a warp waited on
-    its longest: on an H200 7 of a warp's 32 threads did work on average (Nsight Compute). On the CPU one
-    thread takes the candidates in order, as the rows did.
-
-    A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
-    start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
-    Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
-    of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
-    to its partner (`pair_contact`). Corrections and contacts are summed per sorted slot (`ContactGrid.delta`,
-    `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
-    """
-    j, lane = wp.tid()
-    if j >= s.query_count[0]:
-        return  # the whole block
-    i = s.queries[j]
-    ints = wp.tile_zeros(shape=(RUN_INTS,), dtype=int, storage="shared")
-    capacity = 2 * MAX_ROWS  # runs: two a row
-    run_lo = int_view(ints, 0, capacity)
-    run_len = int_view(ints, capacity, capacity)
-    offset = int_view(ints, 2 * capacity, capacity)  # exclusive prefix sums of run_len
-    scratch = int_view(ints, 3 * capacity, capacity)
-    sums = wp.tile_zeros(shape=(LANE_FLOATS,), dtype=float, storage="shared")
-    lane_sum = float_view(sums, 0, LANE_FLOATS)
-    q = query_at(s, i, s.x[i])
-    reach = 2.0 * radius
-    side = 2 * s.cells_per_reach + 1
-    rows = side * side
-    used = 2 * rows
-    for r in range(lane, rows, lanes):
-        runs = row_runs(s, q, r, reach)
-        run_lo[2 * r] = runs[0]
-        run_len[2 * r] = runs[1]
-        run_lo[2 * r + 1] = runs[2]
-        run_len[2 * r + 1] = runs[3]
-    strand_barrier()
-    # Exclusive scan of the run lengths, doubling the span each round (Hillis-Steele, in place via scratch).
-    for k in range(lane, used, lanes):
-        if k == 0:
-            offset[k] = 0
-        else:
-            offset[k] = run_len[k - 1]
-    strand_barrier()
-    span = int(1)
-    while span < used:
-        for k in range(lane, used, lanes):
-            scratch[k] = offset[k]
-            if k >= span:
-                scratch[k] = offset[k] + offset[k - span]
-        strand_barrier()
-        for k in range(lane, used, lanes):
-            offset[k] = scratch[k]
-        strand_barrier()
-        span *= 2
-    total = offset[used - 1] + run_len[used - 1]
-    reach2 = reach * reach
-    acc = wp.vec4(0.0)
-    run_acc = wp.vec4(0.0)  # this lane's sum within its current run, added to acc when the run ends
-    current = int(-1)
-    for j in range(lane, total, lanes):
-        run = last_run_at(offset, used, j)
-        if run != current:
-            acc += run_acc
-            run_acc = wp.vec4(0.0)
-            current = run
-        run_acc += pair_contact(s, q, run_lo[run] + j - offset[run], reach2, friction, delta, hits)
-    acc += run_acc
-    for c in range(4):
-        lane_sum[4 * lane + c] = acc[c]
-    strand_barrier()
-    if lane == 0:
-        for other in range(1, lanes):
-            acc += wp.vec4(lane_sum[4 * other], lane_sum[4 * other + 1], lane_sum[4 * other + 2],
-                           lane_sum[4 * other + 3])
-        if acc[3] > 0.0:
-            wp.atomic_add(delta, i, wp.vec3(acc[0], acc[1], acc[2]))
-            wp.atomic_add(hits, i, acc[3])
 
 
 @wp.func

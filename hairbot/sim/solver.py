@@ -114,17 +114,14 @@ class HairSolver:
     see `kernels.solve_strands`); no effect on the CPU.
     contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
     see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
-    picks by the density of the first world's rest shape (`contacts.cells_per_reach`).
-    contact_kernel: "rows" (a thread per row of contact cells around a querying particle) or "balanced" (a
-    block of `contact_threads` lanes per querying particle sharing its candidates evenly, see
-    `hairbot.sim.contacts`; on an H200 6-8 % faster while little hair moves, 3.5 % slower when most does,
-    BENCHMARKS.md). Both give the same bits on the CPU.
+    picks by the density of the first world's rest shape and, on CUDA, the batch (`contacts.cells_per_reach`).
     split_sweep: run the strands' follow-the-leader sweep and velocity update in kernels of their own (a thread
     per strand, a thread per particle) instead of at the end of the strand solve, where the serial sweep runs
     on one of the block's lanes (experimental, `kernels.solve_strands`: on an H200 3 % faster at B = 32 and 12 %
-    slower at B = 1 while the comb first loads the hair, BENCHMARKS.md). The same bits on the CPU.
+    slower at B = 1 while the comb first loads the hair; with the hair moving +4 % at B = 32, -1 % at B = 8,
+    -20 % at B = 1; BENCHMARKS.md). The same bits on the CPU.
     contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
-    row of cells, or a warp for "balanced"; one on the CPU).
+    row of cells; one on the CPU).
     """
 
     def __init__(
@@ -141,7 +138,6 @@ class HairSolver:
         solve_registers: int | None = None,
         contact_cells_per_reach: int | None = None,
         contact_threads: int | None = None,
-        contact_kernel: str = "rows",
         split_sweep: bool = False,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
@@ -250,8 +246,9 @@ class HairSolver:
         if cfg.inter_strand_contacts:
             strides = contacts.contact_strides(rest, cfg.particle_radius, cfg.contact_spacing)
             members = contacts.strided_members(strides[:S], N)  # the first world's
-            cells = contact_cells_per_reach or contacts.cells_per_reach(rest.reshape(-1, 3)[members],
-                                                                        cfg.particle_radius)
+            cells = contact_cells_per_reach or contacts.cells_per_reach(
+                rest.reshape(-1, 3)[members], cfg.particle_radius, len(contacts.strided_members(strides, N)),
+                self.device.is_cuda)
             self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells, strides)
 
         # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
@@ -268,16 +265,11 @@ class HairSolver:
         self.split_sweep = split_sweep
         self._strand_rows = [a.reshape((W * S, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
         """[strands, N] views of the state the split sweep walks strand by strand (`kernels.sweep_strands`)."""
-        if contact_kernel not in contacts.CONTACT_KERNELS:
-            raise ConfigError(f"contact_kernel must be one of {sorted(contacts.CONTACT_KERNELS)}, "
-                              f"got {contact_kernel!r}")
-        self.contact_kernel = contact_kernel
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
-        most, what = (rows, "the rows of contact cells around a particle") if contact_kernel == "rows" else (
-            contacts.MAX_LANES, "a warp")
-        self.contact_threads = contact_threads or (most if self.device.is_cuda else 1)
-        if not 1 <= self.contact_threads <= most:
-            raise ConfigError(f"contact_threads must be in 1..{most} ({what}), got {self.contact_threads}")
+        self.contact_threads = contact_threads or (rows if self.device.is_cuda else 1)
+        if not 1 <= self.contact_threads <= rows:
+            raise ConfigError(f"contact_threads must be in 1..{rows} (the rows of contact cells around a particle), "
+                              f"got {self.contact_threads}")
         self._strand_params = _strand_solve_params(cfg)
         # The captured step allocates stream-ordered temporaries (the contact grid's sort and scan): a CUDA
         # graph can hold those only with Warp's memory pool, on by default where the driver has one.
@@ -393,7 +385,7 @@ class HairSolver:
             if self.contact_grid is not None:
                 grid = self.contact_grid
                 grid.build(self.x, self.x_start, self.inv_mass)
-                grid.collide(self.contact_kernel, cfg.particle_radius, cfg.hair_friction, self.contact_threads)
+                grid.collide(cfg.particle_radius, cfg.hair_friction, self.contact_threads)
                 launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, grid.delta, grid.hits,
                        grid.sorted.slot_of, cfg.relaxation, grid.strides, self.awake, N)
             wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
