@@ -3,13 +3,15 @@
 # slow one cannot starve the rest, and each writes its JSON as soon as it has it.
 #
 #   bash tools/gpu_benchmarks.sh OUT_DIR [DEVICE [STEP ...]]   # DEVICE defaults to cuda:0; STEPs: some of
-#                # sim cuda_tests metrics scene datagen (the default set), sim_moving sim_variants rollout (on request)
+#                # sim cuda_tests metrics scene datagen (the default set), sim_moving sim_variants sim_cells rollout
+#                # (on request)
 #
 # The default limits add up to 790 s, more than one 10-minute device call: run `sim cuda_tests metrics scene`
 # (390 s) and `datagen` (400 s: a warm-up stroke, then 3 units of 32 strokes at paper scale, so the units'
 # pipelining around the solver shows) as two calls on the warm machine; `sim_moving` (the solver with most of
 # the hair moving, register caps compared; 300 s), `sim_variants` (the split sweep and full-width contact
-# cells against the defaults; 300 s) and `rollout` (where a 32-world dataset unit's time goes;
+# cells against the defaults; 300 s), `sim_cells` (contact cell widths over batch sizes around
+# `contacts.CUDA_FULL_CELLS_FROM`, the hair moving; 300 s) and `rollout` (where a 32-world dataset unit's time goes;
 # 300 s) as one call each. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's
 # smooth dynamics in ~10 s.
 #
@@ -39,6 +41,8 @@ step sim_moving 300 "$py" tools/bench_sim.py --device "$device" --preset paper -
     --from-step 150 --solve-registers 0 96 80 64 --json "$out/bench_sim_moving.json"
 step sim_variants 300 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 32 --steps 5 --graph on \
     --split-sweep off on --contact-cells 1 2 --json "$out/bench_sim_variants.json"
+step sim_cells 300 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 2 4 8 --steps 5 --graph on \
+    --from-step 150 --contact-cells 1 2 --json "$out/bench_sim_cells.json"
 step rollout 300 "$py" tools/profile_rollout.py --device "$device" --preset paper --worlds 32 --at 100 300 500 \
     --json "$out/profile_rollout.json"
 step datagen 400 "$py" tools/bench_datagen.py --device "$device" --preset paper --worlds 32 --strokes-per-world 1 \
