@@ -247,7 +247,7 @@ class HairSolver:
             strides = contacts.contact_strides(rest, cfg.particle_radius, cfg.contact_spacing)
             members = contacts.strided_members(strides[:S], N)  # the first world's
             cells = contact_cells_per_reach or contacts.cells_per_reach(
-                rest.reshape(-1, 3)[members], cfg.particle_radius, len(contacts.strided_members(strides, N)),
+                rest.reshape(-1, 3)[members], cfg.particle_radius, int(contacts.members_per_strand(strides, N).sum()),
                 self.device.is_cuda)
             self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells, strides)
 
@@ -277,7 +277,7 @@ class HairSolver:
         if use_graph and self.device.is_cuda and not pooled:
             raise ConfigError(f"use_graph: capturing the step needs Warp's memory pool on {self.device} "
                               "(wp.set_mempool_enabled(device, True)), which is off; pass use_graph=False")
-        self._use_graph = pooled if use_graph is None else (use_graph and self.device.is_cuda)
+        self._use_graph = pooled and use_graph is not False
         self._graph = None
 
     # ------------------------------------------------------------------------------------------ inputs
