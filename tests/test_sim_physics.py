@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,7 @@ ABOVE_HEAD = np.array([0.0, 0.0, 0.6])  # far from the mannequin: no head contac
 
 def free_config(**changes) -> SimConfig:
     return SimConfig.preset("paper").replace(
-        gravity_mode="always", inter_strand_contacts=False, check_every=50, **changes
+        **{"gravity_mode": "always", "inter_strand_contacts": False, "check_every": 50, **changes}
     )
 
 
@@ -80,3 +82,24 @@ def test_twist_constraints_preserve_curl_better_than_bending_alone():
     assert span_bend > 2.0, f"without twist the curl should unroll, span ratio {span_bend:.2f}"
     assert abs(span_twist - 1.0) < 0.25, f"with twist the curl keeps its extent, span ratio {span_twist:.2f}"
     assert rms_twist < 0.3 * rms_bend, result
+
+
+
+def tip_velocity_after_a_flick(max_speed: float) -> np.ndarray:
+    """A horizontal strand set turning about its root with its tip at 10 m/s (downwards), one step later."""
+    rest = horizontal_strand(20, 0.12)
+    solver = HairSolver(rest, free_config(gravity_mode="off", max_speed=max_speed, damping=1.0), device="cpu")
+    velocities = np.zeros_like(rest)[None]
+    velocities[0, 0, :, 2] = -10.0 * (rest[0, :, 0] - rest[0, 0, 0]) / 0.12
+    solver.set_state(dataclasses.replace(solver.get_state(), velocities=velocities))
+    solver.step()
+    v = solver.get_state().velocities[0, 0]
+    assert np.linalg.norm(v, axis=-1).max() == pytest.approx(np.linalg.norm(v[-1]), rel=1e-3), "the tip is fastest"
+    return v[-1]
+
+
+def test_a_strand_flicked_faster_than_max_speed_is_slowed_to_it_and_keeps_turning():
+    assert np.linalg.norm(tip_velocity_after_a_flick(0.0)) > 5.0
+    tip = tip_velocity_after_a_flick(1.0)
+    assert 0.5 < np.linalg.norm(tip) <= 1.0 + 1e-5, tip
+    assert tip[2] < -0.5, f"still turning downwards, {tip}"

@@ -146,6 +146,24 @@ def test_roots_follow_a_moving_head_exactly():
         np.testing.assert_allclose(world, hair[:, 0] @ T[:3, :3].T + T[:3, 3], atol=2e-6)
 
 
+
+def test_hair_keeps_up_with_a_head_moving_faster_than_max_speed():
+    # The speed bound is relative to the head: hair carried along at 3 m/s keeps its shape on the head.
+    hair = spiky_hair()
+    cfg = scheduled(gravity_mode="off", max_speed=1.0, damping=1.0)  # damping acts in the world frame
+    solver = HairSolver(hair, cfg, device="cpu")
+    moving = np.zeros((1, *hair.shape))
+    moving[..., 0] = 3.0
+    solver.set_state(dataclasses.replace(solver.get_state(), velocities=moving))
+    T = np.eye(4)
+    for step in range(1, 11):
+        T[:3, 3] = [3.0 * cfg.dt * step, 0.0, 0.0]
+        solver.set_head_pose(T)
+        solver.step()
+        assert np.abs(solver.positions("head")[0] - hair).max() < 1e-3, step
+    speeds = np.linalg.norm(solver.get_state().velocities, axis=-1)
+    np.testing.assert_allclose(speeds, 3.0, rtol=1e-3)
+
 @pytest.mark.cuda
 def test_cuda_matches_cpu():
     hair = spiky_hair()

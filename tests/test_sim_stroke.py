@@ -7,7 +7,7 @@ import pytest
 
 from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
 from hairbot.sim import HairSolver, SimConfig, checks
-from hairbot.sim.demo import demo_stroke
+from hairbot.sim.demo import demo_hair, demo_stroke
 from hairbot.sim.rollout import run_stroke
 from hairbot.stroke import Stroke
 
@@ -55,6 +55,31 @@ def test_stroke_on_one_side_leaves_strands_rooted_on_the_other_side_in_place(hai
     assert other_side.sum() >= 10 and left_near.sum() >= 3
     assert moved[other_side].max() < 1e-3, f"-x side strands moved up to {moved[other_side].max():.4f} m"
     assert moved[left_near].max() > 0.005, "strands under the stroke should move"
+
+
+def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
+    # The comb's tip presses the first free vertices of a strand against the scalp, where the clamped root
+    # and the stiff bending and twist constraints leave them no room; where its hold changes, the solve
+    # moves the whole strand by centimetres within one substep. Without a speed bound that jump becomes
+    # velocity: one of these 300 strands leaves at 96 m/s and circles the head, knocking others.
+    hair = demo_hair("paper", None, 300, 100)
+    far = None
+    result = {}
+    for max_speed in (0.0, 1.0):
+        cfg = SimConfig.preset("paper").replace(max_speed=max_speed)
+        solver = HairSolver(hair.positions[None], cfg, twist_gap=hair.twist_gap, device="cpu")
+        stroke = demo_stroke(solver.head)
+        report = run_stroke(solver, stroke, 60, check_every=20)
+        moved = checks.strand_displacement(solver.positions()[0], hair.positions)
+        far = np.linalg.norm(hair.positions[:, 0, None] - stroke.tips[None], axis=-1).min(1) > 0.05
+        result[max_speed] = (report.max_speed_m_s, moved.max(), int((moved[far] > 0.005).sum()), report.max_stretch)
+    assert far.sum() > 200
+    assert result[0.0][0] > 10.0 and result[0.0][1] > 0.2, result  # the failure the bound prevents
+    speed, flung, far_moved, stretch = result[1.0]
+    assert speed <= 1.0 + 1e-5, result
+    assert flung < 0.1, result
+    assert far_moved <= 10, result
+    assert stretch < 0.01, result
 
 
 @pytest.mark.parametrize("style", ["bob_fringe", "a_line_bob", "pixie"])

@@ -2,6 +2,7 @@
 
     python tools/bench_sim.py --device cpu --preset cpu-small
     python tools/bench_sim.py --device cuda:0 --preset paper --worlds 1 8 32 --json out/bench_sim.json
+    python tools/bench_sim.py --device cuda:0 --preset paper --worlds 32 --from-step 150 --sim '{"max_speed": 0}'
 
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
 combing, not resting hair (the warm-up runs the stroke up to there), or at `--from-step K` if later: a dataset
@@ -39,7 +40,7 @@ three multipliers written+read; contact record written+read. (The contact grid's
 def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
                 cells: int | None, threads: int | None, spacing: float | None, registers: int | None,
                 split: bool) -> HairSolver:
-    cfg = SimConfig.preset(args.preset).replace(sleep_at_rest=sleep)
+    cfg = SimConfig.preset(args.preset).replace(**{**args.sim, "sleep_at_rest": sleep})
     if spacing is not None:
         cfg = cfg.replace(contact_spacing=spacing)
     if args.no_contacts:
@@ -108,8 +109,12 @@ def main() -> None:
     parser.add_argument("--graph", choices=["on", "off"], nargs="+", default=["on", "off"],
                         help="CUDA graph capture of the step (both: compare in one run; per-kernel times come from "
                              "the 'off' rows)")
+    parser.add_argument("--sim", type=json.loads, default={},
+                        help="SimConfig overrides (a JSON object), e.g. '{\"max_speed\": 0}'")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
+    if not isinstance(args.sim, dict):
+        parser.error(f"--sim: expected a JSON object of SimConfig fields, got {args.sim!r}")
     wp.init()
     device = wp.get_device(args.device)
     rows = []
@@ -134,6 +139,7 @@ def main() -> None:
             "contact_cells_per_reach": solver.contact_grid.sorted.cells_per_reach if solver.contact_grid else None,
             "contact_threads": solver.contact_threads,
             "contact_spacing": cfg.contact_spacing,
+            "max_speed": cfg.max_speed,
             "contact_particles": solver.contact_grid.count if solver.contact_grid else 0,
             "strands": solver.num_strands,
             "vertices": solver.num_vertices,
@@ -155,7 +161,7 @@ def main() -> None:
             f"B={worlds:3d} graph={str(use_graph):5s} lanes={solver.lanes_per_strand:3d} "
             f"regs={solver.solve_registers or 'auto'} split={'on ' if solver.split_sweep else 'off'} "
             f"sleep={'on ' if sleep else 'off'} cells={row['contact_cells_per_reach']} "
-            f"contact threads={solver.contact_threads} spacing={cfg.contact_spacing:g} "
+            f"contact threads={solver.contact_threads} spacing={cfg.contact_spacing:g} max speed={cfg.max_speed:g} "
             f"({row['contact_particles']} in contact) "
             f"{solver.num_strands}x{solver.num_vertices}, steps {first_timed}-{first_timed + args.steps - 1} "
             f"({100 * row['moving_fraction']:.0f} % moving, {100 * row['query_fraction']:.0f} % of the contact "

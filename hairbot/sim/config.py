@@ -92,6 +92,15 @@ class SimConfig:
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
     paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
     over the whole head; 0 turns it off."""
+    max_speed: float = 1.0
+    """Fastest a particle may leave a substep relative to the head, m/s (ours; 0: no bound). The comb's tip
+    presses a strand's first free vertices against the scalp, where the clamped root and the paper's stiff
+    bending and twist constraints leave them no room; where the comb's hold changes, the solve moves the
+    whole strand by centimetres within one substep, and that jump becomes velocity. Unbounded, the paper
+    preset's demo stroke on 300 of its strands flings one at 96 m/s, which circles the head for 100 steps
+    and knocks the others (gravity on 36 % of the strands by step 80 against 27 %; tests/test_sim_stroke.py).
+    Real hair's air drag and soft bending keep such a release slow. 1 m/s is 7x the comb's 0.15 m/s speed
+    cap near the head and the speed of a strand falling 10 cm under the paper's gravity."""
     sleep_at_rest: bool = True
     """A strand whose particles all stopped (see `rest_speed`; never with gravity on) skips the solve until
     something can touch it: the comb within reach, a contact from a moving strand, its gravity turning on or
@@ -120,6 +129,7 @@ class SimConfig:
         need(0.0 < self.relaxation <= 2.0, "relaxation", "in (0, 2]")
         need(self.twist_gap >= 2, "twist_gap", ">= 2")
         need(self.rest_speed >= 0, "rest_speed", ">= 0")
+        need(self.max_speed == 0 or self.max_speed > self.rest_speed, "max_speed", "0 or above rest_speed")
         need(self.contact_spacing >= 0, "contact_spacing", ">= 0")
         for f in ("head_friction", "tool_friction", "hair_friction"):
             need(getattr(self, f) >= 0, f, ">= 0")

@@ -657,6 +657,7 @@ class StrandSolveParams:
     slip_stretch: float
     mass_scale: float  # particle mass per unit inverse mass, for the comb's load
     rest_speed: float  # strands without gravity: slower particles stop
+    max_speed: float  # no particle leaves a substep faster (0: no bound)
     sleep_at_rest: int  # skip the solve of strands at rest that nothing can touch
 
 
@@ -799,10 +800,14 @@ def update_velocity(
     dt: float,
     mass_scale: float,
     rest_speed: float,
+    max_speed: float,
+    pose: wp.transform,
+    pose_prev: wp.transform,
 ):
     """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
     loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
-    Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops.
+    Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops; faster than
+    max_speed relative to the head (> 0), it is slowed to that speed.
 
     The comb's load: for particles last touching it, the mass times the net correction along the contact
     normal (final position minus the unconstrained prediction, still in v), summed per world.
@@ -826,6 +831,11 @@ def update_velocity(
         vel = vc + n * vn + vt
     if wp.length(vel) < rest_speed:
         vel = wp.vec3(0.0, 0.0, 0.0)
+    elif max_speed > 0.0:
+        head_vel = head_velocity(x[i], pose, pose_prev, 1.0 / dt)
+        relative = wp.length(vel - head_vel)
+        if relative > max_speed:
+            vel = head_vel + (vel - head_vel) * (max_speed / relative)
     v[p] = vel
 
 
@@ -979,7 +989,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         rest_speed = strand_rest_speed(params, gravity_on[g])
         for i in range(lane, N, lanes):
             update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, i, base + i, w, params.dt,
-                            params.mass_scale, rest_speed)
+                            params.mass_scale, rest_speed, params.max_speed, pose, pose_prev)
             if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
                 resting[g] = 0
             x[base + i] = x_s[i]
@@ -1032,6 +1042,7 @@ def finish_strands(
     rec: ContactRecord,
     tool_impulse: wp.array(dtype=wp.vec3),
     gravity_on: wp.array(dtype=int),
+    poses: SubstepPoses,
     params: StrandSolveParams,
     paused: wp.array(dtype=int),
     awake: wp.array(dtype=int),
@@ -1047,7 +1058,7 @@ def finish_strands(
     if paused[w] != 0 or awake[g] == 0:
         return
     update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, p, p, w, params.dt, params.mass_scale,
-                    strand_rest_speed(params, gravity_on[g]))
+                    strand_rest_speed(params, gravity_on[g]), params.max_speed, poses.head[w], poses.head_prev[w])
     if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
         resting[g] = 0
 

@@ -23,6 +23,7 @@ class RolloutReport:
     max_head_penetration_m: float = 0.0
     max_tool_penetration_m: float = 0.0
     max_root_drift_m: float = 0.0
+    max_speed_m_s: float = 0.0  # fastest particle (solver frame: relative to a head that stays put)
     max_tool_force_n: float = 0.0
     tool_force_n: list[float] = field(default_factory=list)
 
@@ -72,6 +73,7 @@ def run_stroke(
                 report.max_head_penetration_m, checks.head_penetration(solver.head, x, pinned)
             )
             report.max_root_drift_m = max(report.max_root_drift_m, checks.root_drift(x, rest, pinned))
+            report.max_speed_m_s = max(report.max_speed_m_s, float(np.linalg.norm(solver.v.numpy(), axis=1).max()))
             if active:
                 report.max_tool_penetration_m = max(
                     report.max_tool_penetration_m,

@@ -411,7 +411,8 @@ class HairSolver:
                               self.contacts, self._strand_params, self.paused, self.awake, S])
         wp.launch(kernels.finish_strands, dim=G * N, device=dev,
                   inputs=[self.x, self.x_start, self.v, self.inv_mass, self.contacts, self.tool_impulse,
-                          self.gravity_on, self._strand_params, self.paused, self.awake, self.resting, N, S])
+                          self.gravity_on, self.poses, self._strand_params, self.paused, self.awake, self.resting,
+                          N, S])
 
     def check_finite(self) -> None:
         """Raise SimulationDiverged naming the first world with a non-finite or runaway particle."""
@@ -520,6 +521,7 @@ def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     params.slip_stretch = cfg.tool_slip_stretch
     params.mass_scale = cfg.force_linear_density / cfg.linear_density
     params.rest_speed = cfg.rest_speed
+    params.max_speed = cfg.max_speed
     params.sleep_at_rest = int(cfg.sleep_at_rest)
     return params
 
