@@ -792,6 +792,8 @@ def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
     assert last["moved_far"] == (moved & (to_path > 0.05)).sum()
     assert last["near"] == (to_path < 0.01).sum() > 0
     assert last["gravity_strands"] == solver.gravity_flags()[0].sum()
+    assert last["fastest_m_s"] == pytest.approx(np.linalg.norm(solver.get_state().velocities, axis=-1).max())
+    assert last["largest_displacement_m"] == pytest.approx(checks.strand_displacement(solver.positions()[0], hair).max())
 
 
 @pytest.mark.parametrize("radius, vertices", [(None, 12), (0.005, 40)])  # every vertex / every 4th in contact

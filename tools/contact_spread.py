@@ -3,11 +3,12 @@ of those lie far from the comb's path (what the dataset's `nonlocal_change` filt
 
     python tools/contact_spread.py --preset cpu-small --steps 120 --every 20
     python tools/contact_spread.py --preset paper --steps 70 --sim '{"gravity_mode": "off"}' --json out/spread.json
+    python tools/contact_spread.py --preset paper --strands 300 --steps 150 --sim '{"max_speed": 0}'
 
 Every `--every` steps it prints: strands moved farther than `--moved-m` from rest; of them, those whose every
 rest vertex lies farther than `--far-m` from the comb's centre line so far (the stroke from its start to this
 step); strands with a rest vertex within 1 cm of that path; particles whose last substep moved them; strands
-with gravity on; strands asleep. `--sim` overrides SimConfig fields (a JSON object), to compare contact and
+with gravity on; strands asleep; the fastest particle and the largest displacement from rest. `--sim` overrides SimConfig fields (a JSON object), to compare contact and
 gravity settings on the same stroke (BENCHMARKS.md, "What spreads the comb's push").
 """
 
@@ -52,7 +53,8 @@ def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: 
             continue
         to_path = distance_to_tool_poses(points, np.array(tips), np.array(axes), solver.config.tool_length)
         to_path = to_path.reshape(rest.shape[:2]).min(axis=1)  # [S]: the strand's nearest rest vertex
-        moved = checks.strand_displacement(solver.positions()[0], rest) > moved_m
+        displacement = checks.strand_displacement(solver.positions()[0], rest)
+        moved = displacement > moved_m
         x, x_start = solver.x.numpy(), solver.x_start.numpy()
         state = solver.get_state()
         rows.append({
@@ -63,6 +65,8 @@ def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: 
             "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > contacts.MOVING_M).sum()),
             "gravity_strands": int(state.gravity_on[0].sum()),
             "resting_strands": int(state.resting[0].sum()),
+            "fastest_m_s": float(np.linalg.norm(state.velocities[0], axis=-1).max()),
+            "largest_displacement_m": float(displacement.max()),
         })
     return rows
 
@@ -91,7 +95,8 @@ def main() -> None:
         print(f"step {r['step']:4d}: {r['moved']:5d} of {strands} strands moved > {args.moved_m * 1e3:g} mm, "
               f"{r['moved_far']:5d} of them > {args.far_m * 1e2:g} cm from the comb's path; {r['near']:5d} "
               f"strands within {NEAR_M * 1e2:g} cm of it; {r['moving_particles']} particles moving, "
-              f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep", flush=True)
+              f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep; fastest particle "
+              f"{r['fastest_m_s']:.2f} m/s, largest displacement {r['largest_displacement_m'] * 1e3:.0f} mm", flush=True)
     if args.json:
         write_json(args.json, {"preset": args.preset, "style": args.style, "device": args.device, "sim": args.sim,
                                "strands": strands, "rows": rows})
