@@ -164,6 +164,18 @@ def test_hair_keeps_up_with_a_head_moving_faster_than_max_speed():
     speeds = np.linalg.norm(solver.get_state().velocities, axis=-1)
     np.testing.assert_allclose(speeds, 3.0, rtol=1e-3)
 
+
+def test_the_comb_passes_over_root_hair_within_its_reach_plus_a_particle_of_the_clamped_root():
+    strand = np.zeros((1, 12, 3))
+    strand[0, :, 2] = 0.6 + 0.003 * np.arange(12)  # 3 mm segments, far above the head
+    cfg = SimConfig.preset("paper")  # comb radius 4 mm, particle radius 5 mm: 14 mm of root hair
+    solver = HairSolver(strand, cfg, device="cpu")
+    arc_from_clamp = 0.003 * (np.arange(12) - 1)
+    expected = (arc_from_clamp > 0) & (arc_from_clamp < 0.014)
+    np.testing.assert_array_equal(solver.comb_passes_over[0, 0], expected)
+    assert expected.sum() == 4  # vertices 2-5
+    assert not HairSolver(strand, cfg.replace(roots_slip_under_comb=False), device="cpu").comb_passes_over.any()
+
 @pytest.mark.cuda
 def test_cuda_matches_cpu():
     hair = spiky_hair()

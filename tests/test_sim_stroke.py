@@ -58,29 +58,30 @@ def test_stroke_on_one_side_leaves_strands_rooted_on_the_other_side_in_place(hai
 
 
 def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
-    # The comb's tip presses the first free vertices of a strand against the scalp, where the clamped root
-    # and the stiff bending and twist constraints leave them no room; where its hold changes, the solve
-    # moves the whole strand by centimetres within one substep. Without a speed bound that jump becomes
-    # velocity: one of these 300 strands leaves at 96 m/s and circles the head, knocking others.
+    # The comb's tip presses a strand's first free vertices against the scalp, where the clamped root and the
+    # stiff bending and twist constraints leave them no room: without the root hair slipping under the comb
+    # (and without a speed bound) the solve jumps whole strands, and one of these 300 leaves at 96 m/s and
+    # circles the head, knocking others.
     hair = demo_hair("paper", None, 300, 100)
     far = None
     result = {}
-    for max_speed in (0.0, 1.0):
-        cfg = SimConfig.preset("paper").replace(max_speed=max_speed)
+    for label, changes in (("neither", {"roots_slip_under_comb": False, "max_speed": 0.0}),
+                           ("roots slip, no bound", {"max_speed": 0.0}), ("default", {})):
+        cfg = SimConfig.preset("paper").replace(**changes)
         solver = HairSolver(hair.positions[None], cfg, twist_gap=hair.twist_gap, device="cpu")
         stroke = demo_stroke(solver.head)
         report = run_stroke(solver, stroke, 60, check_every=20)
         moved = checks.strand_displacement(solver.positions()[0], hair.positions)
         far = np.linalg.norm(hair.positions[:, 0, None] - stroke.tips[None], axis=-1).min(1) > 0.05
-        result[max_speed] = (report.max_speed_m_s, moved.max(), int((moved[far] > 0.005).sum()), report.max_stretch)
+        result[label] = (report.max_speed_m_s, moved.max(), int((moved[far] > 0.005).sum()), report.max_stretch)
     assert far.sum() > 200
-    assert result[0.0][0] > 10.0 and result[0.0][1] > 0.2, result  # the failure the bound prevents
-    speed, flung, far_moved, stretch = result[1.0]
+    assert result["neither"][0] > 10.0 and result["neither"][1] > 0.2, result  # the failure
+    assert result["roots slip, no bound"][0] < 1.0, result  # the cause removed, not only bounded
+    speed, flung, far_moved, stretch = result["default"]
     assert speed <= 1.0 + 1e-5, result
     assert flung < 0.1, result
     assert far_moved <= 10, result
     assert stretch < 0.01, result
-
 
 @pytest.mark.parametrize("style", ["bob_fringe", "a_line_bob", "pixie"])
 def test_paper_preset_keeps_styles_with_short_root_segments_at_rest(style):

@@ -23,11 +23,18 @@ def head_penetration(head: HeadModel, positions: np.ndarray, pinned: int = 2) ->
 
 
 def tool_penetration(positions: np.ndarray, tip: np.ndarray, axis: np.ndarray, length: float, radius: float,
-                     pinned: int = 2) -> float:
+                     pinned: int = 2, passes_over: np.ndarray | None = None) -> float:
     """Deepest vertex inside the comb capsule (tip, unit axis, length, radius), m (0 if none), skipping the
     `pinned` scalp vertices: the solver cannot move them, so a comb tip pressed onto the scalp reaches them
-    (what the comb may do to the scalp is the safety layer's force limit, not a solver property)."""
-    p = np.asarray(positions, dtype=np.float64)[..., pinned:, :].reshape(-1, 3)
+    (what the comb may do to the scalp is the safety layer's force limit, not a solver property); and the
+    root hair the comb passes over (`passes_over`, [..., N] bool: `HairSolver.comb_passes_over`)."""
+    keep = np.ones(np.shape(positions)[:-1], dtype=bool)
+    keep[..., :pinned] = False
+    if passes_over is not None:
+        keep &= ~np.asarray(passes_over, dtype=bool)
+    p = np.asarray(positions, dtype=np.float64)[keep]
+    if len(p) == 0:
+        return 0.0
     tip, axis = np.asarray(tip, dtype=np.float64), np.asarray(axis, dtype=np.float64)
     s = np.clip((p - tip) @ axis, 0.0, length)
     dist = np.linalg.norm(p - (tip + s[:, None] * axis), axis=1)

@@ -92,15 +92,24 @@ class SimConfig:
     friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
     paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
     over the whole head; 0 turns it off."""
+    roots_slip_under_comb: bool = True
+    """The comb passes over the part of each strand within `tool_radius + 2 * particle_radius` of its clamped
+    root (rest arc; ours). The comb's tip runs a few mm above the scalp (the strokes' `depth`, 5-15 mm), the
+    root vertices sit a few mm above it and the particles are 5 mm wide: no position of those vertices clears
+    the tip, the scalp and the stiff angle constraints at once, and the solve answered that conflict by
+    jumping the whole strand by centimetres in a substep (flinging it at up to 96 m/s on the paper preset's
+    demo stroke; BENCHMARKS.md, "Flung strands"). Real root hair slips under and between a comb's teeth (the
+    paper: fine strands slip through gaps between tool and head); the bound that would make the conflict
+    solvable, `tool_radius + particle_radius`, still flung strands at 1.9 m/s, one particle radius more did
+    not (0.85 m/s)."""
     max_speed: float = 1.0
-    """Fastest a particle may leave a substep relative to the head, m/s (ours; 0: no bound). The comb's tip
-    presses a strand's first free vertices against the scalp, where the clamped root and the paper's stiff
-    bending and twist constraints leave them no room; where the comb's hold changes, the solve moves the
-    whole strand by centimetres within one substep, and that jump becomes velocity. Unbounded, the paper
-    preset's demo stroke on 300 of its strands flings one at 96 m/s, which circles the head for 100 steps
-    and knocks the others (gravity on 36 % of the strands by step 80 against 27 %; tests/test_sim_stroke.py).
-    Real hair's air drag and soft bending keep such a release slow. 1 m/s is 7x the comb's 0.15 m/s speed
-    cap near the head and the speed of a strand falling 10 cm under the paper's gravity."""
+    """Fastest a particle may leave a substep relative to the head, m/s (ours; 0: no bound): a bound on what
+    a conflict the solve cannot resolve turns into velocity. Before `roots_slip_under_comb`, the comb's tip
+    pinching root vertices against the scalp made the solve jump whole strands by centimetres in a substep,
+    flinging one at 96 m/s on the paper preset's demo stroke (300 of its strands) to circle the head for
+    100 steps; the bound alone kept it to 1 m/s. Real hair's air drag and soft bending keep a release slow.
+    1 m/s is 7x the comb's 0.15 m/s speed cap near the head and the speed of a strand falling 10 cm under
+    the paper's gravity."""
     sleep_at_rest: bool = True
     """A strand whose particles all stopped (see `rest_speed`; never with gravity on) skips the solve until
     something can touch it: the comb within reach, a contact from a moving strand, its gravity turning on or

@@ -245,6 +245,7 @@ class ToolCollider:
     length: float
     friction: float
     slack: wp.array(dtype=float)  # per particle, this substep: how far it may move from x_start untouched, m
+    touches: wp.array(dtype=int)  # per particle: 0 where the comb passes over it (root hair, see HairSolver)
 
 
 @wp.struct
@@ -759,7 +760,7 @@ def follow_the_leader(
         rest = rest_length[i - 1]
         cur = at_length(prev, cur, rest)
         xs = x_start[i]
-        if active:
+        if active and tool.touches[p] != 0:
             target, n, c, hit = tool_contact(cur, xs, tool, tip0, axis0, tip1, axis1, radius, p)
             if hit:
                 vel = tool_velocity(c, tip0, axis0, tip1, axis1, inv_dt)
@@ -962,7 +963,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
                 p = base + i
                 if inv_mass_s[i] != 0.0:
                     collide_head(x_s, x_start_s, i, head, pose, pose_prev, inv_dt, rec, p)
-                    if active:
+                    if active and tool.touches[p] != 0:
                         collide_tool_particle(x_s, x_start_s, i, tool, tip0, axis0, tip1, axis1, params.radius,
                                               inv_dt, rec, p)
                 if active:
@@ -971,7 +972,8 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
             if active:  # strand segments against the comb's core, so the comb cannot pass between two vertices
                 for color in range(2):
                     for i in range(color + 2 * lane, N - 1, 2 * lanes):
-                        if not segment_clear_of_comb(margin_s[i], margin_s[i + 1], wp.length(x_s[i + 1] - x_s[i])):
+                        if tool.touches[base + i + 1] != 0 and not segment_clear_of_comb(
+                                margin_s[i], margin_s[i + 1], wp.length(x_s[i + 1] - x_s[i])):
                             if collide_tool_segment(x_s, inv_mass_s, i, i + 1, tool, tip1, axis1, params.radius):
                                 margin_s[i] = -1.0  # moved: the next colour's segments through them test
                                 margin_s[i + 1] = -1.0

@@ -241,6 +241,8 @@ class HairSolver:
         self.tool_collider.length = cfg.tool_length
         self.tool_collider.friction = cfg.tool_friction
         self.tool_collider.slack = wp.zeros(P, dtype=float, device=dev)
+        self.comb_passes_over = _root_hair(rest, cfg)
+        self.tool_collider.touches = scalar((~self.comb_passes_over).reshape(-1).astype(np.int32), dtype=int)
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
@@ -524,6 +526,18 @@ def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     params.max_speed = cfg.max_speed
     params.sleep_at_rest = int(cfg.sleep_at_rest)
     return params
+
+
+def _root_hair(rest: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """[W, S, N] bool: the free vertices the comb passes over (`SimConfig.roots_slip_under_comb`): rest arc
+    from the last pinned vertex under tool_radius + 2 particle radii."""
+    seg = np.linalg.norm(np.diff(rest, axis=-2), axis=-1)
+    pinned = cfg.pinned_vertices
+    arc = np.zeros(rest.shape[:-1])
+    arc[..., pinned:] = np.cumsum(seg[..., pinned - 1:], axis=-1)
+    root = arc < cfg.tool_radius + 2.0 * cfg.particle_radius
+    root[..., :pinned] = False
+    return root & cfg.roots_slip_under_comb
 
 
 def _check_positions(rest_positions: np.ndarray) -> np.ndarray:
