@@ -176,6 +176,19 @@ def test_the_comb_passes_over_root_hair_within_its_reach_plus_a_particle_of_the_
     assert expected.sum() == 4  # vertices 2-5
     assert not HairSolver(strand, cfg.replace(roots_slip_under_comb=False), device="cpu").comb_passes_over.any()
 
+
+def test_a_comb_beside_the_clamped_root_does_not_lever_the_first_free_vertex():
+    # The comb's core passes 1 mm from the pinned segment (1, 2), 0.5 mm from vertex 1: moving only vertex 2
+    # to clear that point would take it 10 cm in one substep. Vertex 2 itself is clear of the comb.
+    strand = np.zeros((1, 8, 3))
+    strand[0, :, 0] = 0.01 * np.arange(8)
+    strand += [0.0, 0.0, 0.6]  # far above the head
+    cfg = SimConfig.preset("cpu-small").replace(gravity_mode="off", inter_strand_contacts=False)
+    solver = HairSolver(strand, cfg, device="cpu")
+    solver.set_tool(np.array([0.0105, 0.001, 0.52]), np.array([0.0, 0.0, 1.0]), active=True, teleport=True)
+    solver.step()
+    assert np.abs(solver.positions()[0] - strand).max() < 1e-4
+
 @pytest.mark.cuda
 def test_cuda_matches_cpu():
     hair = spiky_hair()

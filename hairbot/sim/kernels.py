@@ -474,6 +474,10 @@ def collide_tool_segment(
     if dist >= reach or dist < EPS:
         return False
     n = d / dist
+    if inv_mass[i] == 0.0 or inv_mass[j] == 0.0:
+        # Moving only the free end to push the segment's point at fraction s takes depth / s there: near a
+        # pinned end a lever that flung strands (the particle test still keeps the free end off the comb).
+        return False
     wi = inv_mass[i] * (1.0 - s)
     wj = inv_mass[j] * s
     denom = wi * (1.0 - s) + wj * s
