@@ -84,7 +84,6 @@ def test_twist_constraints_preserve_curl_better_than_bending_alone():
     assert rms_twist < 0.3 * rms_bend, result
 
 
-
 def tip_velocity_after_a_flick(max_speed: float) -> np.ndarray:
     """A horizontal strand set turning about its root with its tip at 10 m/s (downwards), one step later."""
     rest = horizontal_strand(20, 0.12)

@@ -146,7 +146,6 @@ def test_roots_follow_a_moving_head_exactly():
         np.testing.assert_allclose(world, hair[:, 0] @ T[:3, :3].T + T[:3, 3], atol=2e-6)
 
 
-
 def test_hair_keeps_up_with_a_head_moving_faster_than_max_speed():
     # The speed bound is relative to the head: hair carried along at 3 m/s keeps its shape on the head.
     hair = spiky_hair()
@@ -188,6 +187,7 @@ def test_a_comb_beside_the_clamped_root_does_not_lever_the_first_free_vertex():
     solver.set_tool(np.array([0.0105, 0.001, 0.52]), np.array([0.0, 0.0, 1.0]), active=True, teleport=True)
     solver.step()
     assert np.abs(solver.positions()[0] - strand).max() < 1e-4
+
 
 @pytest.mark.cuda
 def test_cuda_matches_cpu():
@@ -818,7 +818,8 @@ def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
     assert last["near"] == (to_path < 0.01).sum() > 0
     assert last["gravity_strands"] == solver.gravity_flags()[0].sum()
     assert last["fastest_m_s"] == pytest.approx(np.linalg.norm(solver.get_state().velocities, axis=-1).max())
-    assert last["largest_displacement_m"] == pytest.approx(checks.strand_displacement(solver.positions()[0], hair).max())
+    largest = checks.strand_displacement(solver.positions()[0], hair).max()
+    assert last["largest_displacement_m"] == pytest.approx(largest)
 
 
 @pytest.mark.parametrize("radius, vertices", [(None, 12), (0.005, 40)])  # every vertex / every 4th in contact

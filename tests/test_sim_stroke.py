@@ -63,7 +63,6 @@ def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
     # (and without a speed bound) the solve jumps whole strands, and one of these 300 leaves at 96 m/s and
     # circles the head, knocking others.
     hair = demo_hair("paper", None, 300, 100)
-    far = None
     result = {}
     for label, changes in (("neither", {"roots_slip_under_comb": False, "max_speed": 0.0}),
                            ("roots slip, no bound", {"max_speed": 0.0}), ("default", {})):
@@ -82,6 +81,7 @@ def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
     assert flung < 0.1, result
     assert far_moved <= 10, result
     assert stretch < 0.01, result
+
 
 @pytest.mark.parametrize("style", ["bob_fringe", "a_line_bob", "pixie"])
 def test_paper_preset_keeps_styles_with_short_root_segments_at_rest(style):

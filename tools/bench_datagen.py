@@ -33,6 +33,7 @@ from hairbot.data.generate import last_recorded_steps, parse_styles
 from hairbot.data.store import complete_shards
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
+from hairbot.sim.demo import sim_overrides
 
 PAPER_TRANSITIONS = 10_000
 """Kept training transitions of the paper's dataset (Experiments > "Data")."""
@@ -52,7 +53,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument("--out", type=Path, default=None, help="keep the dataset in this new folder")
-    parser.add_argument("--sim", type=json.loads, default=None,
+    parser.add_argument("--sim", type=sim_overrides, default=None,
                         help='SimConfig overrides (a JSON object), e.g. \'{"gravity_threshold": 0.02}\'')
     parser.add_argument("--progress", action="store_true",
                         help="show the generator's progress bar (a run cut short then still says how far it got)")
@@ -67,8 +68,6 @@ def main() -> None:
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
     if args.sim is not None:
-        if not isinstance(args.sim, dict):
-            parser.error(f"--sim: expected a JSON object of SimConfig fields, got {args.sim!r}")
         overrides["sim"] = args.sim
     try:
         probe = preset_config(args.preset, styles=styles, motions=1, seed=args.seed, **overrides)

@@ -28,7 +28,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.sim import HairSolver, SimConfig
-from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
+from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke, sim_overrides
 from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
 from hairbot.sim.rollout import tool_pose_at
 
@@ -109,12 +109,10 @@ def main() -> None:
     parser.add_argument("--graph", choices=["on", "off"], nargs="+", default=["on", "off"],
                         help="CUDA graph capture of the step (both: compare in one run; per-kernel times come from "
                              "the 'off' rows)")
-    parser.add_argument("--sim", type=json.loads, default={},
+    parser.add_argument("--sim", type=sim_overrides, default={},
                         help="SimConfig overrides (a JSON object), e.g. '{\"max_speed\": 0}'")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    if not isinstance(args.sim, dict):
-        parser.error(f"--sim: expected a JSON object of SimConfig fields, got {args.sim!r}")
     wp.init()
     device = wp.get_device(args.device)
     rows = []

@@ -8,14 +8,14 @@ of those lie far from the comb's path (what the dataset's `nonlocal_change` filt
 Every `--every` steps it prints: strands moved farther than `--moved-m` from rest; of them, those whose every
 rest vertex lies farther than `--far-m` from the comb's centre line so far (the stroke from its start to this
 step); strands with a rest vertex within 1 cm of that path; particles whose last substep moved them; strands
-with gravity on; strands asleep; the fastest particle and the largest displacement from rest. `--sim` overrides SimConfig fields (a JSON object), to compare contact and
-gravity settings on the same stroke (BENCHMARKS.md, "What spreads the comb's push").
+with gravity on; strands asleep; the fastest particle and the largest displacement from rest. `--sim`
+overrides SimConfig fields (a JSON object), to compare contact and gravity settings on the same stroke
+(BENCHMARKS.md, "What spreads the comb's push").
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +23,7 @@ import numpy as np
 from hairbot.data.store import write_json
 from hairbot.errors import ConfigError
 from hairbot.sim import HairSolver, SimConfig, checks, contacts
-from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
+from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke, sim_overrides
 from hairbot.sim.rollout import tool_pose_at
 from hairbot.state.motion import distance_to_tool_poses
 from hairbot.stroke import Stroke
@@ -78,7 +78,8 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=10)
     parser.add_argument("--moved-m", type=float, default=0.002, help="a strand moved when a vertex moved this far")
     parser.add_argument("--far-m", type=float, default=0.05, help="far: every vertex this far from the path")
-    parser.add_argument("--sim", type=json.loads, default={}, help='SimConfig overrides, e.g. \'{"hair_friction": 0}\'')
+    parser.add_argument("--sim", type=sim_overrides, default={},
+                        help='SimConfig overrides, e.g. \'{"hair_friction": 0}\'')
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if args.steps < 1 or args.every < 1:
@@ -96,7 +97,8 @@ def main() -> None:
               f"{r['moved_far']:5d} of them > {args.far_m * 1e2:g} cm from the comb's path; {r['near']:5d} "
               f"strands within {NEAR_M * 1e2:g} cm of it; {r['moving_particles']} particles moving, "
               f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep; fastest particle "
-              f"{r['fastest_m_s']:.2f} m/s, largest displacement {r['largest_displacement_m'] * 1e3:.0f} mm", flush=True)
+              f"{r['fastest_m_s']:.2f} m/s, largest displacement {r['largest_displacement_m'] * 1e3:.0f} mm",
+              flush=True)
     if args.json:
         write_json(args.json, {"preset": args.preset, "style": args.style, "device": args.device, "sim": args.sim,
                                "strands": strands, "rows": rows})

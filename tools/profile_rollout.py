@@ -25,6 +25,7 @@ from hairbot.data import preset_config, work_units
 from hairbot.data.generate import sample_unit, step_unit, unit_solver
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
+from hairbot.sim.demo import sim_overrides
 from hairbot.sim.profile import kernel_times, moving_fraction
 
 
@@ -37,7 +38,7 @@ def main() -> None:
     parser.add_argument("--strands", type=int, default=None)
     parser.add_argument("--vertices", type=int, default=None)
     parser.add_argument("--kinematic-only", action="store_true", help="drive the hair with the sampled strokes")
-    parser.add_argument("--sim", type=json.loads, default=None, help="SimConfig overrides (a JSON object)")
+    parser.add_argument("--sim", type=sim_overrides, default=None, help="SimConfig overrides (a JSON object)")
     parser.add_argument("--at", type=int, nargs="*", default=[], help="steps at which to time the kernels")
     parser.add_argument("--every", type=int, default=25, help="steps per row of the timeline")
     parser.add_argument("--seed", type=int, default=0)
@@ -45,8 +46,6 @@ def main() -> None:
     args = parser.parse_args()
     if args.every < 1:
         parser.error("--every must be >= 1")
-    if args.sim is not None and not isinstance(args.sim, dict):
-        parser.error(f"--sim: expected a JSON object of SimConfig fields, got {args.sim!r}")
     wp.config.quiet = True
 
     overrides = {"strokes_per_world": 1, **{k: v for k, v in (("worlds", args.worlds), ("strands", args.strands),

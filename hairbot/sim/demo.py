@@ -59,6 +59,14 @@ def demo_hair(preset: str, style: str | None = None, strands: int | None = None,
                           num_vertices=vertices or preset_vertices, seed=seed)
 
 
+def sim_overrides(text: str) -> dict:
+    """The tools' `--sim` argument (argparse type): SimConfig overrides as a JSON object."""
+    value = json.loads(text)
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object of SimConfig fields, got {value!r}")
+    return value
+
+
 def add_demo_hair_arguments(parser: argparse.ArgumentParser) -> None:
     """--device, --preset, --style, --strands, --vertices: the options of the tools that run the demo stroke."""
     from hairbot.hair.styles import TRAIN_STYLES

@@ -460,6 +460,10 @@ def collide_tool_segment(
 ) -> bool:
     """Strand segment (i, j) vs the comb's core segment, so the comb cannot slip between two vertices.
     Returns whether it corrected the segment."""
+    if inv_mass[i] == 0.0 or inv_mass[j] == 0.0:
+        # Moving only the free end to push the segment's point at fraction s takes depth / s there: near a
+        # pinned end a lever that flung strands (the particle test still keeps the free end off the comb).
+        return False
     a = x[i]
     b = x[j]
     st = segment_segment_params(a, b, tip, tip + axis * tool.length)
@@ -474,16 +478,9 @@ def collide_tool_segment(
     if dist >= reach or dist < EPS:
         return False
     n = d / dist
-    if inv_mass[i] == 0.0 or inv_mass[j] == 0.0:
-        # Moving only the free end to push the segment's point at fraction s takes depth / s there: near a
-        # pinned end a lever that flung strands (the particle test still keeps the free end off the comb).
-        return False
     wi = inv_mass[i] * (1.0 - s)
     wj = inv_mass[j] * s
-    denom = wi * (1.0 - s) + wj * s
-    if denom <= 0.0:
-        return False
-    lam = (reach - dist) / denom
+    lam = (reach - dist) / (wi * (1.0 - s) + wj * s)  # > 0: both ends free, 0 < s < 1
     x[i] = a + n * (wi * lam)
     x[j] = b + n * (wj * lam)
     return True
