@@ -30,6 +30,13 @@ def run(solver: HairSolver, steps: int) -> np.ndarray:
     return solver.positions()
 
 
+def straight_strand_above_the_head(vertices: int, segment: float, axis: int = 0) -> np.ndarray:
+    """[1, vertices, 3]: one straight strand from (0, 0, 0.6) along `axis`, far from the head."""
+    strand = np.zeros((1, vertices, 3))
+    strand[0, :, axis] = segment * np.arange(vertices)
+    return strand + [0.0, 0.0, 0.6]
+
+
 def test_rejects_bad_input_with_clear_errors():
     hair = spiky_hair()
     nan_root = hair.copy()
@@ -165,8 +172,7 @@ def test_hair_keeps_up_with_a_head_moving_faster_than_max_speed():
 
 
 def test_the_comb_passes_over_root_hair_within_its_reach_plus_a_particle_of_the_clamped_root():
-    strand = np.zeros((1, 12, 3))
-    strand[0, :, 2] = 0.6 + 0.003 * np.arange(12)  # 3 mm segments, far above the head
+    strand = straight_strand_above_the_head(12, 0.003, axis=2)
     cfg = SimConfig.preset("paper")  # comb radius 4 mm, particle radius 5 mm: 14 mm of root hair
     solver = HairSolver(strand, cfg, device="cpu")
     arc_from_clamp = 0.003 * (np.arange(12) - 1)
@@ -176,12 +182,34 @@ def test_the_comb_passes_over_root_hair_within_its_reach_plus_a_particle_of_the_
     assert not HairSolver(strand, cfg.replace(roots_slip_under_comb=False), device="cpu").comb_passes_over.any()
 
 
+def test_the_comb_still_combs_the_outer_half_of_a_strand_shorter_than_its_root_reach():
+    # 12 mm of strand past the clamp, 2 mm segments: the paper's 14 mm root reach would cover all of it
+    strand = straight_strand_above_the_head(7, 0.002)
+    cfg = SimConfig.preset("paper").replace(gravity_mode="off", inter_strand_contacts=False)
+    solver = HairSolver(strand, cfg, device="cpu")
+    arc_from_clamp = 0.002 * (np.arange(7) - 1)
+    np.testing.assert_array_equal(solver.comb_passes_over[0, 0], (arc_from_clamp > 0) & (arc_from_clamp < 0.006))
+    # A comb swept sideways across the strand's outer half (from 2 cm off, 0.25 m/s) bends it out of its way,
+    # kept outside its core; the stiff short strand springs back once the comb has passed
+    axis = np.array([0.0, 0.0, 1.0])
+    deflection = []
+    for k in range(21):
+        tip = np.array([0.011, -0.02 + 0.0025 * k, 0.52])
+        solver.set_tool(tip, axis, active=True, teleport=k == 0)
+        solver.step()
+        x = solver.positions()[0, 0]
+        deflection.append(x[-1, 1] - strand[0, -1, 1])
+        assert checks.tool_penetration(x, tip, axis, cfg.tool_length, cfg.tool_radius + cfg.particle_radius,
+                                       passes_over=solver.comb_passes_over[0, 0]) < 1e-3
+    assert max(deflection) > 0.008
+    assert abs(deflection[-1]) < 1e-3
+    np.testing.assert_array_equal(solver.positions()[0, 0, :2], strand[0, :2].astype(np.float32))
+
+
 def test_a_comb_beside_the_clamped_root_does_not_lever_the_first_free_vertex():
     # The comb's core passes 1 mm from the pinned segment (1, 2), 0.5 mm from vertex 1: moving only vertex 2
     # to clear that point would take it 10 cm in one substep. Vertex 2 itself is clear of the comb.
-    strand = np.zeros((1, 8, 3))
-    strand[0, :, 0] = 0.01 * np.arange(8)
-    strand += [0.0, 0.0, 0.6]  # far above the head
+    strand = straight_strand_above_the_head(8, 0.01)
     cfg = SimConfig.preset("cpu-small").replace(gravity_mode="off", inter_strand_contacts=False)
     solver = HairSolver(strand, cfg, device="cpu")
     solver.set_tool(np.array([0.0105, 0.001, 0.52]), np.array([0.0, 0.0, 1.0]), active=True, teleport=True)

@@ -94,14 +94,15 @@ class SimConfig:
     over the whole head; 0 turns it off."""
     roots_slip_under_comb: bool = True
     """The comb passes over the part of each strand within `tool_radius + 2 * particle_radius` of its clamped
-    root (rest arc; ours). The comb's tip runs a few mm above the scalp (the strokes' `depth`, 5-15 mm), the
-    root vertices sit a few mm above it and the particles are 5 mm wide: no position of those vertices clears
-    the tip, the scalp and the stiff angle constraints at once, and the solve answered that conflict by
-    jumping the whole strand by centimetres in a substep (flinging it at up to 96 m/s on the paper preset's
-    demo stroke; BENCHMARKS.md, "Flung strands"). Real root hair slips under and between a comb's teeth (the
-    paper: fine strands slip through gaps between tool and head); the bound that would make the conflict
-    solvable, `tool_radius + particle_radius`, still flung strands at 1.9 m/s, one particle radius more did
-    not (0.85 m/s)."""
+    root (rest arc; ours), or within half its free length where that is shorter (a strand under 2.8 cm at the
+    paper's sizes keeps its outer half combable). The comb's tip runs a few mm above the scalp (the strokes'
+    `depth`, 5-15 mm), the root vertices sit a few mm above it and the particles are 5 mm wide: no position
+    of those vertices clears the tip, the scalp and the stiff angle constraints at once, and the solve
+    answered that conflict by jumping the whole strand by centimetres in a substep (flinging it at up to
+    96 m/s on the paper preset's demo stroke; BENCHMARKS.md, "Flung strands"). Real root hair slips under and
+    between a comb's teeth (the paper: fine strands slip through gaps between tool and head); the bound that
+    would make the conflict solvable, `tool_radius + particle_radius`, still flung strands at 1.9 m/s, one
+    particle radius more did not (0.85 m/s)."""
     max_speed: float = 1.0
     """Fastest a particle may leave a substep relative to the head, m/s (ours; 0: no bound): a bound on what
     a conflict the solve cannot resolve turns into velocity. Before `roots_slip_under_comb`, the comb's tip

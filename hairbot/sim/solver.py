@@ -530,12 +530,14 @@ def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
 
 def _root_hair(rest: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """[W, S, N] bool: the free vertices the comb passes over (`SimConfig.roots_slip_under_comb`): rest arc
-    from the last pinned vertex under tool_radius + 2 particle radii."""
+    from the last pinned vertex under tool_radius + 2 particle radii, and under half the strand's free length,
+    so that the comb still combs the outer half of a strand shorter than twice that reach."""
     seg = np.linalg.norm(np.diff(rest, axis=-2), axis=-1)
     pinned = cfg.pinned_vertices
     arc = np.zeros(rest.shape[:-1])
     arc[..., pinned:] = np.cumsum(seg[..., pinned - 1:], axis=-1)
-    root = arc < cfg.tool_radius + 2.0 * cfg.particle_radius
+    reach = np.minimum(cfg.tool_radius + 2.0 * cfg.particle_radius, 0.5 * arc[..., -1:])
+    root = arc < reach
     root[..., :pinned] = False
     return root & cfg.roots_slip_under_comb
 
