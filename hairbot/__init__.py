@@ -1,33 +1,46 @@
 """hairbot: model-based robot hair care.
 
-Warp strand simulator, MuJoCo xArm 850 scene, volumetric hair state and metrics, learned dynamics, MPPI
-planning and safe execution on a real arm. See README.md.
+Built: a Warp XPBD strand simulator (`HairSolver`), procedural and file hairstyles (`Strands`), the MuJoCo
+combing scene with a UFactory 850 coupled to the hair (`HairScene`, `BatchedHairScene`), the volumetric hair
+state and its metrics (`HairState`, `cd_point`, `err_ori`, `cd_strand`), stroke planning with IK, timing and
+safety checks (`plan_stroke`), executors for a dry run, the simulation and the real arm, and the synthetic
+combing dataset (`hairbot.data`). To come: the learned dynamics model, the MPPI planner and perception.
+
+Every name below is imported on first use, so `import hairbot` is cheap and loads no Warp kernels.
 """
 
-from hairbot.errors import (
-    ConfigError,
-    HairbotError,
-    HairFileError,
-    SafetyViolation,
-    SimulationDiverged,
-    UnreachablePose,
-)
-from hairbot.head import HeadModel, default_head
-from hairbot.sim import HairSolver, SimConfig
-from hairbot.stroke import Stroke
+from __future__ import annotations
+
+from hairbot._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "ConfigError",
-    "HairFileError",
-    "HairSolver",
-    "HairbotError",
-    "HeadModel",
-    "SafetyViolation",
-    "SimConfig",
-    "SimulationDiverged",
-    "Stroke",
-    "UnreachablePose",
-    "default_head",
-]
+_WHERE = {
+    # errors
+    "HairbotError": "hairbot.errors", "ConfigError": "hairbot.errors", "HairFileError": "hairbot.errors",
+    "ModelError": "hairbot.errors", "SafetyViolation": "hairbot.errors", "SimulationDiverged": "hairbot.errors",
+    "UnreachablePose": "hairbot.errors",
+    # head, strokes, hair
+    "HeadModel": "hairbot.head", "default_head": "hairbot.head",
+    "Stroke": "hairbot.stroke",
+    "Strands": "hairbot.hair.strands", "make_hairstyle": "hairbot.hair.styles", "load_hair": "hairbot.hair.io",
+    "save_hair": "hairbot.hair.io",
+    # simulator
+    "HairSolver": "hairbot.sim.solver", "SimConfig": "hairbot.sim.config",
+    # state and metrics
+    "GridConfig": "hairbot.state.grid", "HairState": "hairbot.state.grid",
+    "voxelize_strands": "hairbot.state.voxelize", "cd_point": "hairbot.metrics", "err_ori": "hairbot.metrics",
+    "cd_strand": "hairbot.metrics",
+    # scene
+    "HairScene": "hairbot.scene.hair_scene", "BatchedHairScene": "hairbot.scene.batched",
+    # robot planning
+    "RobotModel": "hairbot.robot.model", "PlanConfig": "hairbot.robot.plan",
+    "CheckedTrajectory": "hairbot.robot.plan", "plan_stroke": "hairbot.robot.plan",
+    "SafetyConfig": "hairbot.robot.safety",
+    # executors
+    "DryRunExecutor": "hairbot.executors.base", "SimExecutor": "hairbot.executors.sim",
+    "XArmConfig": "hairbot.executors.xarm", "XArmExecutor": "hairbot.executors.xarm",
+}
+
+__all__ = list(_WHERE)
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE, globals())

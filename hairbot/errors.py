@@ -20,6 +20,10 @@ class HairFileError(HairbotError):
         super().__init__(f"{self.path}: {problem}")
 
 
+class ModelError(HairbotError):
+    """A robot or scene model file is missing or does not have the expected elements."""
+
+
 class SimulationDiverged(HairbotError):
     """The strand solver produced non-finite positions."""
 

@@ -190,3 +190,14 @@ def scalp_stroke(
     tips = np.concatenate([tips[:1] + normals[:1] * approach, tips, tips[-1:] + normals[-1:] * approach])
     axes = np.concatenate([normals[:1], normals, normals[-1:]])
     return Stroke.from_tips(tips, axes, speed_m_s)
+
+
+def key_poses_from_track(tip: np.ndarray, axis: np.ndarray, start: int, stop: int, count: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """`count` tool poses uniform in time from step `start` to step `stop` of a per-step track (tip, axis
+    [L, 3], pose k at time k * dt), linearly interpolated. -> (tips [count, 3] m, unit axes [count, 3])."""
+    steps = np.linspace(float(start), float(stop), count)
+    index = np.arange(len(tip))
+    tips = np.stack([np.interp(steps, index, tip[:, i]) for i in range(3)], axis=-1)
+    axes = np.stack([np.interp(steps, index, axis[:, i]) for i in range(3)], axis=-1)
+    return tips, axes / np.linalg.norm(axes, axis=-1, keepdims=True)

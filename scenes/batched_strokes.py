@@ -11,7 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
-from hairbot.scene.batched_demo import BatchedDemoConfig, run_batched_demo
+from hairbot.demos.batched_strokes import BatchedDemoConfig, run_batched_demo
 
 
 def main() -> None:

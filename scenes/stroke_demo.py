@@ -14,7 +14,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from hairbot.scene.demo import StrokeDemoConfig, run_stroke_demo  # noqa: E402
+from hairbot.demos.arm_stroke import StrokeDemoConfig, run_stroke_demo  # noqa: E402
 
 
 def main() -> None:

@@ -335,7 +335,7 @@ def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling
 
 
 def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_path):
-    from hairbot.robot.model import REPO_ROOT
+    from hairbot.assets import REPO_ROOT
 
     out, figures = tmp_path / "data", tmp_path / "bench.json"
     command = [sys.executable, str(REPO_ROOT / "tools" / "bench_datagen.py"), "--strands", "60", "--vertices", "16",
@@ -356,7 +356,7 @@ def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_pa
 
 
 def test_profile_rollout_times_every_step_of_the_unit_and_the_kernels_where_asked(tmp_path):
-    from hairbot.robot.model import REPO_ROOT
+    from hairbot.assets import REPO_ROOT
 
     figures = tmp_path / "profile.json"
     run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "profile_rollout.py"), "--strands", "60",

@@ -10,7 +10,7 @@ import pytest
 from hairbot import cli
 from hairbot.commands import execute as execute_cmd
 from hairbot.robot import uf850_constants as C
-from hairbot.robot.executors import XArmConfig, XArmExecutor
+from hairbot.executors import XArmConfig, XArmExecutor
 from hairbot.robot.model import REPO_ROOT, default_robot
 from hairbot.stroke import Stroke
 

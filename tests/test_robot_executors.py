@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hairbot.errors import ConfigError, SafetyViolation
-from hairbot.robot.executors import DryRunExecutor, ExecutionError, Executor, XArmConfig, XArmExecutor
-from hairbot.robot.model import REPO_ROOT
+from hairbot.executors import DryRunExecutor, ExecutionError, Executor, XArmConfig, XArmExecutor
+from hairbot.assets import REPO_ROOT
 from hairbot.robot.plan import plan_stroke
 from hairbot.robot.safety import SafetyReport, _check
 from hairbot.robot.timing import JointTrajectory

@@ -7,7 +7,7 @@ import pytest
 
 from hairbot.errors import ConfigError
 from hairbot.robot import uf850_constants as C
-from hairbot.robot.model import REPO_ROOT
+from hairbot.assets import REPO_ROOT
 from hairbot.robot.plan import plan_stroke
 from hairbot.robot.timing import (
     JointLimits, TimingConfig, TimingError, concatenate, move_at_rest, ruckig_through_states, time_path,

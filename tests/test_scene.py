@@ -7,8 +7,8 @@ import pytest
 
 from hairbot.hair.styles import make_hairstyle
 from hairbot.robot import SafetyConfig, plan_stroke
-from hairbot.robot.executors import ExecutionError
-from hairbot.robot.sim_executor import SimExecutor
+from hairbot.executors import ExecutionError
+from hairbot.executors.sim import SimExecutor
 from hairbot.scene import HairScene
 from hairbot.sim import SimConfig, checks
 from hairbot.stroke import scalp_stroke

@@ -797,7 +797,7 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
     import subprocess
     import sys
 
-    from hairbot.robot.model import REPO_ROOT
+    from hairbot.assets import REPO_ROOT
 
     out = tmp_path / "bench.json"
     run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "bench_sim.py"), "--strands", "60", "--vertices",
@@ -815,8 +815,8 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
 def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
     import sys
 
-    from hairbot.robot.model import REPO_ROOT
-    from hairbot.sim.demo import demo_hair, demo_stroke
+    from hairbot.assets import REPO_ROOT
+    from hairbot.demos.sim_stroke import demo_hair, demo_stroke
     from hairbot.sim.rollout import tool_pose_at
 
     sys.path.insert(0, str(REPO_ROOT / "tools"))
@@ -854,7 +854,7 @@ def test_contact_spread_counts_moved_and_far_strands_like_brute_force():
 def test_contact_workload_counts_match_brute_force_pairs(radius, vertices):
     import sys
 
-    from hairbot.robot.model import REPO_ROOT
+    from hairbot.assets import REPO_ROOT
     from hairbot.sim import contacts
 
     sys.path.insert(0, str(REPO_ROOT / "tools"))

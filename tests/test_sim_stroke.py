@@ -7,7 +7,7 @@ import pytest
 
 from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
 from hairbot.sim import HairSolver, SimConfig, checks
-from hairbot.sim.demo import demo_hair, demo_stroke
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.rollout import run_stroke
 from hairbot.stroke import Stroke
 

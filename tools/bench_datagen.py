@@ -33,7 +33,7 @@ from hairbot.data.generate import last_recorded_steps, parse_styles
 from hairbot.data.store import complete_shards
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
-from hairbot.sim.demo import sim_overrides
+from hairbot.commands.args import sim_overrides
 
 PAPER_TRANSITIONS = 10_000
 """Kept training transitions of the paper's dataset (Experiments > "Data")."""

@@ -22,7 +22,7 @@ from hairbot.hair.styles import make_hairstyle
 from hairbot.robot import plan_stroke
 from hairbot.scene import HairScene
 from hairbot.scene.batched import BatchedHairScene
-from hairbot.sim.demo import PRESET_SIZES
+from hairbot.sim.config import PRESET_SIZES
 from hairbot.stroke import scalp_stroke
 
 

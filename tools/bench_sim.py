@@ -28,7 +28,8 @@ import numpy as np
 import warp as wp
 
 from hairbot.sim import HairSolver, SimConfig
-from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke, sim_overrides
+from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
 from hairbot.sim.rollout import tool_pose_at
 

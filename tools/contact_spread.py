@@ -23,7 +23,8 @@ import numpy as np
 from hairbot.data.store import write_json
 from hairbot.errors import ConfigError
 from hairbot.sim import HairSolver, SimConfig, checks, contacts
-from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke, sim_overrides
+from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 from hairbot.state.motion import distance_to_tool_poses
 from hairbot.stroke import Stroke

@@ -20,7 +20,8 @@ import numpy as np
 import warp as wp
 
 from hairbot.sim import HairSolver, SimConfig, contacts
-from hairbot.sim.demo import add_demo_hair_arguments, demo_hair, demo_stroke
+from hairbot.commands.args import add_demo_hair_arguments
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 
 

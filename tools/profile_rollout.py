@@ -25,7 +25,7 @@ from hairbot.data import preset_config, work_units
 from hairbot.data.generate import sample_unit, step_unit, unit_solver
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
-from hairbot.sim.demo import sim_overrides
+from hairbot.commands.args import sim_overrides
 from hairbot.sim.profile import kernel_times, moving_fraction
 
 

@@ -55,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def make_xarm_executor(ip: str):
     """The executor for a real arm (a module-level hook so tests can inject a fake SDK)."""
-    from hairbot.robot.executors import XArmConfig, XArmExecutor
+    from hairbot.executors import XArmConfig, XArmExecutor
 
     return XArmExecutor(XArmConfig(ip=ip))
 
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         doc["executed"] = result.to_json()
         _write(args.json, doc)
         if not result.completed:
-            from hairbot.robot.executors import ExecutionError
+            from hairbot.executors import ExecutionError
 
             where = "reached the safe pose" if result.recovered_to_safe_pose else "arm stopped"
             raise ExecutionError(f"aborted after {result.samples_sent} of {len(checked.t)} samples: "
@@ -135,7 +135,7 @@ def _run_in_sim(checked, args: argparse.Namespace) -> dict:
     from hairbot.hair.io import save_hair
     from hairbot.hair.render import render_views, save_png
     from hairbot.hair.styles import make_hairstyle
-    from hairbot.robot.sim_executor import SimExecutor
+    from hairbot.executors.sim import SimExecutor
     from hairbot.scene.hair_scene import HairScene
 
     hair = make_hairstyle(args.style, num_strands=200, num_vertices=32)

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hairbot.sim.demo import DemoConfig, run_demo
+    from hairbot.demos.sim_stroke import DemoConfig, run_demo
 
     cfg = DemoConfig(
         preset=args.preset, style=args.style, steps=args.steps, stroke=not args.no_stroke,

@@ -1,47 +1,33 @@
 """The synthetic combing dataset (paper, Experiments > "Data"): stroke sampling checked by the robot stack,
 batched generation with filtering, sharded resumable zarr storage, and torch loaders."""
 
-from hairbot.data.dataset import StateDataset, TransitionDataset, make_loader
-from hairbot.data.generate import (
-    FILTERS,
-    FilterConfig,
-    GenerateConfig,
-    WorkUnit,
-    generate_dataset,
-    generate_unit,
-    preset_config,
-    work_units,
-)
-from hairbot.data.store import DatasetError, Shard, dataset_info, read_manifest
-from hairbot.data.strokes import (
-    SampledStroke,
-    StrokeRejected,
-    StrokeSampler,
-    StrokeSamplerConfig,
-    StrokeSamplingError,
-    check_stroke,
-)
+from __future__ import annotations
 
-__all__ = [
-    "FILTERS",
-    "DatasetError",
-    "FilterConfig",
-    "GenerateConfig",
-    "SampledStroke",
-    "Shard",
-    "StateDataset",
-    "StrokeRejected",
-    "StrokeSampler",
-    "StrokeSamplerConfig",
-    "StrokeSamplingError",
-    "TransitionDataset",
-    "WorkUnit",
-    "check_stroke",
-    "dataset_info",
-    "generate_dataset",
-    "generate_unit",
-    "make_loader",
-    "preset_config",
-    "read_manifest",
-    "work_units",
-]
+from hairbot._lazy import lazy_exports
+
+_WHERE = {
+    "StateDataset": ".dataset",
+    "TransitionDataset": ".dataset",
+    "make_loader": ".dataset",
+    "FILTERS": ".generate",
+    "FilterConfig": ".generate",
+    "GenerateConfig": ".generate",
+    "WorkUnit": ".generate",
+    "generate_dataset": ".generate",
+    "generate_unit": ".generate",
+    "preset_config": ".generate",
+    "work_units": ".generate",
+    "DatasetError": ".store",
+    "Shard": ".store",
+    "dataset_info": ".store",
+    "read_manifest": ".store",
+    "SampledStroke": ".strokes",
+    "StrokeRejected": ".strokes",
+    "StrokeSampler": ".strokes",
+    "StrokeSamplerConfig": ".strokes",
+    "StrokeSamplingError": ".strokes",
+    "check_stroke": ".strokes",
+}
+
+__all__ = list(_WHERE)
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE, globals())

@@ -29,12 +29,12 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from hairbot.data.generate import key_poses_from_track
 from hairbot.data.store import DatasetError, Shard, complete_shards, read_manifest, shard_path
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import style_split
 from hairbot.state.grid import GridConfig, canonical_sign
 from hairbot.state.motion import MotionConfig, motion_map_from_poses
+from hairbot.stroke import key_poses_from_track
 
 Split = Literal["train", "unseen", "all"]
 

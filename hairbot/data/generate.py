@@ -92,13 +92,13 @@ from hairbot.hair.strands import Strands
 from hairbot.hair.styles import STYLE_NAMES, TRAIN_STYLES, UNSEEN_STYLES, make_hairstyle, style_split
 from hairbot.head import default_head
 from hairbot.sim import HairSolver, SimConfig, checks
-from hairbot.sim.demo import PRESET_SIZES
+from hairbot.sim.config import PRESET_SIZES
 from hairbot.sim.solver import DIVERGENCE_LIMIT_M
 from hairbot.state.grid import GridConfig
 from hairbot.state.motion import distance_to_tool_path
 from hairbot.state.points import VOXEL_POINTS, sample_strand_points
 from hairbot.state.voxelize import voxelize_points_torch
-from hairbot.stroke import Stroke
+from hairbot.stroke import Stroke, key_poses_from_track
 
 FILTERS = ("diverged", "excessive_stretch", "head_penetration", "no_contact", "excessive_force", "small_change",
            "nonlocal_change")
@@ -811,17 +811,6 @@ def _moved_strands(config, rest, sim, before, after, path_tips, path_axes, durat
                                       tool_length_m=config.sim.tool_length, device=device)
             far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far
-
-
-def key_poses_from_track(tip: np.ndarray, axis: np.ndarray, start: int, stop: int, count: int
-                         ) -> tuple[np.ndarray, np.ndarray]:
-    """`count` tool poses uniform in time from step `start` to step `stop` of a per-step track (tip, axis
-    [L, 3], pose k at time k * dt), linearly interpolated. -> (tips [count, 3] m, unit axes [count, 3])."""
-    steps = np.linspace(float(start), float(stop), count)
-    index = np.arange(len(tip))
-    tips = np.stack([np.interp(steps, index, tip[:, i]) for i in range(3)], axis=-1)
-    axes = np.stack([np.interp(steps, index, axis[:, i]) for i in range(3)], axis=-1)
-    return tips, axes / np.linalg.norm(axes, axis=-1, keepdims=True)
 
 
 # ------------------------------------------------------------------------------------------------ driver

@@ -40,7 +40,8 @@ import numpy as np
 from hairbot.errors import ConfigError, UnreachablePose
 from hairbot.head import HeadModel, default_head
 from hairbot.robot import uf850_constants as C
-from hairbot.robot.model import ENV_GEOMS, FLANGE_SITE, IK_ROBOT_GEOMS, RobotModel
+from hairbot.assets import ENV_GEOMS, FLANGE_SITE, IK_ROBOT_GEOMS
+from hairbot.robot.model import RobotModel
 
 MAX_REACH_M = C.DH_MODIFIED[2, 1] + math.hypot(C.DH_MODIFIED[3, 1], C.DH_MODIFIED[3, 2])
 """Shoulder (joint2 axis) to wrist centre at full stretch: a2 + |(a3, d4)| = 0.842 m."""

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.robot import uf850_constants as C
-from hairbot.robot.model import ModelError, T_FLANGE_TIP, uf850_urdf_path
+from hairbot.assets import T_FLANGE_TIP, uf850_urdf_path
+from hairbot.errors import ModelError
 from hairbot.robot.uf850_constants import dh_flange_pose, dh_link_poses
 
 __all__ = ["ArmKinematics", "dh_flange_pose", "dh_link_poses", "tool_tip_and_axis"]

@@ -16,7 +16,7 @@ import warp as wp
 
 from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
-from hairbot.robot.model import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
+from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.scene.hair_scene import ARM_JOINTS, scene_hair_config
 from hairbot.sim.config import SimConfig
 from hairbot.sim.solver import HairSolver

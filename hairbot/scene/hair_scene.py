@@ -17,7 +17,7 @@ import numpy as np
 
 from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
-from hairbot.robot.model import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
+from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.sim.config import SimConfig
 from hairbot.sim.solver import HairSolver
 

@@ -191,3 +191,6 @@ def cpu_small() -> SimConfig:
 
 
 PRESETS = {"paper": paper, "cpu-small": cpu_small}
+
+PRESET_SIZES = {"cpu-small": (200, 32), "paper": (2000, 100)}
+"""(strands, vertices per strand) of the hair each simulator preset is sized for."""

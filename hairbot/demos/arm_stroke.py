@@ -39,7 +39,7 @@ def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
     import cv2
 
     from hairbot.robot import plan_stroke
-    from hairbot.robot.sim_executor import SimExecutor
+    from hairbot.executors.sim import SimExecutor
     from hairbot.scene.hair_scene import HairScene
     from hairbot.scene.render import SceneRenderer
 

@@ -3,7 +3,6 @@ scalp, renders before and after, and the physical checks in `summary.json`."""
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,13 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.errors import ConfigError
-from hairbot.sim.config import SimConfig
+from hairbot.sim.config import PRESET_SIZES, SimConfig
 from hairbot.sim.rollout import run_stroke
 from hairbot.sim.solver import HairSolver
 from hairbot.stroke import Stroke, scalp_stroke
 
-PRESET_SIZES = {"cpu-small": (200, 32), "paper": (2000, 100)}
-"""(strands, vertices per strand) of each simulator preset."""
 DEMO_STROKE_DIRECTIONS = (np.array([0.75, 0.55, 0.9]), np.array([0.75, -0.8, 0.45]))
 """Start and end of the demo stroke, as directions from the cranium centre: over the +x side, front to back."""
 
@@ -57,25 +54,6 @@ def demo_hair(preset: str, style: str | None = None, strands: int | None = None,
     preset_strands, preset_vertices = PRESET_SIZES.get(preset, PRESET_SIZES["cpu-small"])
     return make_hairstyle(style or TRAIN_STYLES[0], num_strands=strands or preset_strands,
                           num_vertices=vertices or preset_vertices, seed=seed)
-
-
-def sim_overrides(text: str) -> dict:
-    """The tools' `--sim` argument (argparse type): SimConfig overrides as a JSON object."""
-    value = json.loads(text)
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object of SimConfig fields, got {value!r}")
-    return value
-
-
-def add_demo_hair_arguments(parser: argparse.ArgumentParser) -> None:
-    """--device, --preset, --style, --strands, --vertices: the options of the tools that run the demo stroke."""
-    from hairbot.hair.styles import TRAIN_STYLES
-
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument("--preset", default="cpu-small", choices=sorted(PRESET_SIZES))
-    parser.add_argument("--style", default=TRAIN_STYLES[0])
-    parser.add_argument("--strands", type=int, default=None)
-    parser.add_argument("--vertices", type=int, default=None)
 
 
 def run_demo(cfg: DemoConfig, out: Path) -> dict:
