@@ -55,3 +55,10 @@ class SafetyViolation(HairbotError):
         super().__init__(
             f"safety rule '{rule}' violated at sample {sample}: {value:.4g}{unit} (limit {limit:.4g}{unit})"
         )
+
+
+def require(config: object, ok: bool, field: str, expected: str) -> None:
+    """Raise `ConfigError("<Type>.<field>: expected <expected>, got <value>")` unless `ok`; a config's
+    `validate()` calls it once per rule."""
+    if not ok:
+        raise ConfigError(f"{type(config).__name__}.{field}: expected {expected}, got {getattr(config, field)!r}")

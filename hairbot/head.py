@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.errors import HairFileError
+from hairbot.files import atomic_write
 
 # ---------------------------------------------------------------------------------------------------------
 # The implicit source. Sizes in metres, head frame.
@@ -165,15 +166,11 @@ class HeadModel:
         )
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
         # float16 keeps ~0.05 mm near the surface, where the solver needs it (relative precision).
-        np.savez_compressed(
-            tmp, sdf_grid=self.sdf_grid.astype(np.float16), origin=self.origin, voxel=np.float64(self.voxel),
+        atomic_write(path, lambda f: np.savez_compressed(
+            f, sdf_grid=self.sdf_grid.astype(np.float16), origin=self.origin, voxel=np.float64(self.voxel),
             vertices=self.vertices, faces=self.faces, vertex_regions=self.vertex_regions,
-        )
-        os.replace(tmp, path)
+        ))
 
     def sdf(self, points: np.ndarray) -> np.ndarray:
         """Trilinear sample of the signed distance grid (the same rule the solver's kernel uses). [...,3] -> [...]."""
@@ -256,15 +253,10 @@ class HeadModel:
         return np.stack([self.vertices.min(0), self.vertices.max(0)])
 
 
-_DEFAULT: HeadModel | None = None
-
-
+@functools.cache
 def default_head() -> HeadModel:
     """The shipped mannequin head (loaded once per process)."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = HeadModel.load()
-    return _DEFAULT
+    return HeadModel.load()
 
 
 def build_head_assets(voxel: float = 0.0025, mesh_voxel: float = 0.002, margin: float = 0.05) -> HeadModel:

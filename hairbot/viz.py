@@ -18,12 +18,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from hairbot.errors import ConfigError, HairbotError
+from hairbot.errors import ConfigError
+from hairbot.files import save_png  # noqa: F401  (re-exported)
 from hairbot.head import mannequin_implicit
 from hairbot.state.grid import GridConfig, HairState
 from hairbot.state.motion import MotionConfig, key_poses, motion_map
@@ -264,15 +264,3 @@ def render_comparison(
             (diff, f"diff {name}", ()),
         ])
     return _figure(rows, scale)
-
-
-def save_png(path: str | Path, image: np.ndarray) -> Path:
-    """Write an RGB uint8 image [H, W, 3] as PNG (folders created)."""
-    image = np.asarray(image)
-    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[-1] != 3:
-        raise ConfigError(f"save_png: expected uint8 [H, W, 3], received {image.dtype} {image.shape}")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), np.ascontiguousarray(image[..., ::-1])):
-        raise HairbotError(f"{path}: could not write the PNG")
-    return path

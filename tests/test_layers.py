@@ -13,7 +13,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "hairbot"
 
 LAYERS = (
-    ("hairbot._lazy", "hairbot.errors", "hairbot.head", "hairbot.stroke", "hairbot.assets"),
+    ("hairbot._lazy", "hairbot.errors", "hairbot.files", "hairbot.head", "hairbot.stroke", "hairbot.assets"),
     ("hairbot.hair",),
     ("hairbot.sim",),
     ("hairbot.state", "hairbot.metrics", "hairbot.viz"),

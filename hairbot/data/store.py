@@ -61,6 +61,7 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from hairbot.errors import HairbotError
+from hairbot.files import atomic_write
 
 FORMAT = "hairbot.data"
 """Manifest `format`."""
@@ -97,18 +98,8 @@ def complete_shards(root: str | Path) -> dict[str, Path]:
 
 
 def write_json(path: str | Path, data: dict) -> None:
-    """Write JSON atomically (temporary file in the same folder, fsync, rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{socket.gethostname()}-{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """Write JSON atomically (`hairbot.files.atomic_write`), indented, keys sorted."""
+    atomic_write(path, lambda f: f.write(json.dumps(data, indent=1, sort_keys=True).encode()))
 
 
 def read_manifest(root: str | Path) -> dict:

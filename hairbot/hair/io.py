@@ -25,15 +25,15 @@ Formats (all little-endian):
 from __future__ import annotations
 
 import io
-import os
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 
 from hairbot.errors import ConfigError, HairFileError
+from hairbot.files import atomic_write
 from hairbot.hair.strands import InvalidStrands, Strands
 
 FORMAT_VERSION = 1
@@ -109,7 +109,7 @@ def save_hair(strands: Strands, path: str | Path) -> None:
             path, f".hair holds at most 65535 segments per hair, strands have {strands.num_vertices - 1}"
         )
     writer = {".data": _write_usc_data, ".hair": _write_cy_hair, ".npz": _write_npz}[suffix]
-    _atomic_write(path, lambda f: writer(f, strands))
+    atomic_write(path, lambda f: writer(f, strands))
 
 
 def similarity_transform(
@@ -284,19 +284,6 @@ def _read_bytes(path: Path) -> bytes:
         return path.read_bytes()
     except OSError as exc:
         raise HairFileError(path, f"cannot read: {exc.strerror or _one_line(exc)}") from None
-
-
-def _atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def _checked_transform(transform: np.ndarray) -> np.ndarray:

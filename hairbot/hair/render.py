@@ -16,16 +16,15 @@ surface is hidden.
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Literal
 
 import cv2
 import numpy as np
 
-from hairbot.errors import ConfigError, HairFileError
+from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
+from hairbot.files import save_png  # noqa: F401  (re-exported: the renders are saved with it)
 from hairbot.head import default_head
 
 View = Literal["front", "side", "back", "top"]
@@ -138,24 +137,6 @@ def tile(images: Sequence[np.ndarray], columns: int, *, gap: int = 4, background
         y, x = gap + r * (h + gap), gap + c * (w + gap)
         sheet[y : y + im.shape[0], x : x + im.shape[1]] = im
     return sheet
-
-
-def save_png(path: str | Path, image: np.ndarray) -> None:
-    """Write an RGB uint8 image as PNG (atomically; creates the parent folder)."""
-    path = Path(path)
-    image = np.asarray(image)
-    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-        raise ConfigError(f"save_png needs an RGB uint8 image [H, W, 3], received {image.dtype} {image.shape}")
-    ok, data = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]))
-    if not ok:
-        raise HairFileError(path, "PNG encoding failed")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_bytes(data.tobytes())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -21,7 +21,6 @@ orientation [*B, X, Y, Z, 3] float32.
 
 from __future__ import annotations
 
-import os
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ import numpy as np
 import torch
 
 from hairbot.errors import ConfigError, HairFileError
+from hairbot.files import atomic_write
 
 Array = np.ndarray | torch.Tensor
 
@@ -228,27 +228,17 @@ class HairState:
         occupancy [*B, X, Y, Z] bool, orientation_occupied [n, 3] float32 = orientation[occupancy] in C order.
         """
         state = self.to_numpy()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(
-                    f,
-                    format=np.array(FILE_FORMAT),
-                    version=np.int64(FILE_VERSION),
-                    grid_shape=np.asarray(self.grid.shape, dtype=np.int64),
-                    voxel_m=np.float64(self.grid.voxel_m),
-                    origin_m=np.asarray(self.grid.origin_m, dtype=np.float64),
-                    batch_shape=np.asarray(self.batch_shape, dtype=np.int64),
-                    occupancy=state.occupancy,
-                    orientation_occupied=state.orientation[state.occupancy],
-                )
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        atomic_write(path, lambda f: np.savez_compressed(
+            f,
+            format=np.array(FILE_FORMAT),
+            version=np.int64(FILE_VERSION),
+            grid_shape=np.asarray(self.grid.shape, dtype=np.int64),
+            voxel_m=np.float64(self.grid.voxel_m),
+            origin_m=np.asarray(self.grid.origin_m, dtype=np.float64),
+            batch_shape=np.asarray(self.batch_shape, dtype=np.int64),
+            occupancy=state.occupancy,
+            orientation_occupied=state.orientation[state.occupancy],
+        ))
 
     @classmethod
     def load(cls, path: str | Path, grid: GridConfig | None = None) -> "HairState":

@@ -1,0 +1,44 @@
+"""Writing files so that a crash never leaves a half-written one: a temporary file in the same folder, flushed
+to disk, then renamed over the target. PNG images go through the same path."""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+
+from hairbot.errors import ConfigError, HairFileError
+
+
+def atomic_write(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
+    """Call `write(f)` on a temporary binary file beside `path`, fsync it and rename it to `path` (parent
+    folders created). On any error the target is left as it was and the temporary file is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{socket.gethostname()}-{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def save_png(path: str | Path, image: np.ndarray) -> Path:
+    """Write an RGB uint8 image [H, W, 3] as PNG, atomically (parent folders created)."""
+    import cv2
+
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ConfigError(f"save_png: expected an RGB uint8 image [H, W, 3], got {image.dtype} {image.shape}")
+    ok, data = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]))
+    if not ok:
+        raise HairFileError(path, "PNG encoding failed")
+    return atomic_write(path, lambda f: f.write(data.tobytes()))
