@@ -9,7 +9,7 @@ import pytest
 
 from hairbot.errors import UnreachablePose
 from hairbot.head import default_head
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.ik import IKConfig, StrokeIK, flange_targets, interpolate_poses
 from hairbot.robot.kinematics import tool_tip_and_axis
 from hairbot.robot.model import REPO_ROOT, RobotModel, default_robot
@@ -30,7 +30,7 @@ def ik(robot) -> StrokeIK:
 
 
 def tool_pose_head(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    tip_b, axis_b = tool_tip_and_axis(C.dh_flange_pose(q), robot.T_flange_tip)
+    tip_b, axis_b = tool_tip_and_axis(uf850.dh_flange_pose(q), robot.T_flange_tip)
     T = robot.T_head_base
     return T[:3, :3] @ tip_b + T[:3, 3], T[:3, :3] @ axis_b
 
@@ -41,7 +41,7 @@ def reachable_targets(robot: RobotModel, ik: StrokeIK, n: int, seed: int = 0):
     head = default_head()
     out = []
     while len(out) < n:
-        q = C.HOME_Q + rng.uniform(-0.5, 0.5, 6)
+        q = uf850.HOME_Q + rng.uniform(-0.5, 0.5, 6)
         ik._set_q(q)
         tip, axis = tool_pose_head(robot, q)
         if ik.min_env_distance()[0] > 0.03 and head.sdf(tip[None])[0] > 0.03:
@@ -51,18 +51,18 @@ def reachable_targets(robot: RobotModel, ik: StrokeIK, n: int, seed: int = 0):
 
 def test_reaches_reachable_targets_within_1mm_1deg(robot, ik):
     for q_true, tip, axis in reachable_targets(robot, ik, 12):
-        res = ik.solve(C.HOME_Q, tip[None], axis[None], np.array([0.1]))
+        res = ik.solve(uf850.HOME_Q, tip[None], axis[None], np.array([0.1]))
         q = res.q[0]
         tip_ik, axis_ik = tool_pose_head(robot, q)  # independent check through the DH formula
         assert np.linalg.norm(tip_ik - tip) < 1e-3
         assert math.degrees(math.acos(np.clip(axis_ik @ axis, -1, 1))) < 1.0
         assert res.position_error_m[0] < 1e-4  # converged well inside the tolerance
-        assert (q >= C.JOINT_LOWER).all() and (q <= C.JOINT_UPPER).all()
+        assert (q >= uf850.JOINT_LOWER).all() and (q <= uf850.JOINT_UPPER).all()
 
 
 def test_flange_targets_match_forward_kinematics(robot):
-    for q in np.random.default_rng(1).uniform(C.JOINT_LOWER, C.JOINT_UPPER, (10, 6)):
-        T = C.dh_flange_pose(q)
+    for q in np.random.default_rng(1).uniform(uf850.JOINT_LOWER, uf850.JOINT_UPPER, (10, 6)):
+        T = uf850.dh_flange_pose(q)
         tip, axis = tool_tip_and_axis(T, robot.T_flange_tip)
         p, z = flange_targets(tip[None], axis[None], robot.T_flange_tip)
         np.testing.assert_allclose(p[0], T[:3, 3], atol=1e-12)
@@ -72,7 +72,7 @@ def test_flange_targets_match_forward_kinematics(robot):
 def test_pose_two_metres_away_is_unreachable(robot, ik):
     tip = np.array([0.0, 2.0, 0.2])
     with pytest.raises(UnreachablePose) as info:
-        ik.solve(C.HOME_Q, tip[None], np.array([[0.0, 0.0, 1.0]]), np.array([0.1]))
+        ik.solve(uf850.HOME_Q, tip[None], np.array([[0.0, 0.0, 1.0]]), np.array([0.1]))
     assert info.value.index == 0
     assert info.value.residual > 1.0  # metres beyond the reach
     assert "reach" in str(info.value)
@@ -80,7 +80,7 @@ def test_pose_two_metres_away_is_unreachable(robot, ik):
 
 def test_pose_inside_the_head_is_unreachable(ik):
     with pytest.raises(UnreachablePose) as info:
-        ik.solve(C.HOME_Q, np.array([[0.0, 0.0, 0.05]]), np.array([[0.0, 0.0, 1.0]]), np.array([0.1]))
+        ik.solve(uf850.HOME_Q, np.array([[0.0, 0.0, 0.05]]), np.array([[0.0, 0.0, 1.0]]), np.array([0.1]))
     assert info.value.index == 0
     assert info.value.residual == pytest.approx(-default_head().sdf(np.array([[0.0, 0.0, 0.05]]))[0], rel=1e-6)
     assert "inside the head" in str(info.value)
@@ -102,7 +102,7 @@ def test_blocked_pose_fails_loudly_instead_of_colliding(robot, ik):
     tip = np.array([0.0, 0.0, 0.125])
     axis = np.array([0.0, 0.0, -1.0])
     with pytest.raises(UnreachablePose) as info:
-        ik.solve(C.HOME_Q, tip[None], axis[None], np.array([0.1]))
+        ik.solve(uf850.HOME_Q, tip[None], axis[None], np.array([0.1]))
     assert info.value.index == 0 and info.value.residual > 1e-3
     dist, _ = ik.min_env_distance()
     assert dist > 0.0  # whatever it reached, it did not penetrate the scene
@@ -117,12 +117,12 @@ def test_joint_limits_hold_with_margin(ik):
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         try:
-            res = ik.solve(C.HOME_Q, tip[None], axis[None], np.array([0.1]))
+            res = ik.solve(uf850.HOME_Q, tip[None], axis[None], np.array([0.1]))
         except UnreachablePose:
             q = ik._q()
         else:
             q = res.q[0]
-        assert (q >= C.JOINT_LOWER + margin - 1e-6).all() and (q <= C.JOINT_UPPER - margin + 1e-6).all()
+        assert (q >= uf850.JOINT_LOWER + margin - 1e-6).all() and (q <= uf850.JOINT_UPPER - margin + 1e-6).all()
 
 
 def test_interpolate_poses_bounds_steps_and_keeps_key_poses():
@@ -145,7 +145,7 @@ def test_stroke_tracking_is_continuous_and_accurate(robot, ik):
     stroke = Stroke.load(EXAMPLE)
     tips, axes, key, tau = interpolate_poses(stroke.tips, stroke.axes, 0.01, math.radians(5), times=stroke.times,
                                              smooth=True)
-    res = ik.solve(C.HOME_Q, tips, axes, np.r_[0.1, np.diff(tau)], key)
+    res = ik.solve(uf850.HOME_Q, tips, axes, np.r_[0.1, np.diff(tau)], key)
     assert res.position_error_m.max() < 1e-3 and np.degrees(res.axis_error_rad.max()) < 1.0
     for q, tip, axis in zip(res.q, tips, axes):
         tip_fk, axis_fk = tool_pose_head(robot, q)

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hairbot.head import models_dir
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.kinematics import ArmKinematics, tool_tip_and_axis
 from hairbot.robot.model import (
     RobotModel, SceneLayoutConfig, capture_mujoco_warnings, combing_scene_path, combing_scene_xml, comb_mjcf_path,
@@ -37,7 +37,7 @@ def robot() -> RobotModel:
 
 
 def random_configurations(n: int, seed: int = RNG_SEED) -> np.ndarray:
-    return np.random.default_rng(seed).uniform(C.JOINT_LOWER, C.JOINT_UPPER, size=(n, 6))
+    return np.random.default_rng(seed).uniform(uf850.JOINT_LOWER, uf850.JOINT_UPPER, size=(n, 6))
 
 
 def _full_inertia(m: mujoco.MjModel, body: int) -> np.ndarray:
@@ -53,24 +53,24 @@ def _full_from_constants(row: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 def test_mjcf_matches_constants(arm_model):
     m = arm_model
-    assert tuple(m.joint(i).name for i in range(m.njnt)) == C.JOINT_NAMES
-    np.testing.assert_allclose(m.jnt_range[:, 0], C.JOINT_LOWER, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(m.jnt_range[:, 1], C.JOINT_UPPER, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(m.jnt_axis, np.tile(C.JOINT_AXIS, (6, 1)), atol=1e-12)
-    for i, name in enumerate(C.LINK_NAMES):
+    assert tuple(m.joint(i).name for i in range(m.njnt)) == uf850.JOINT_NAMES
+    np.testing.assert_allclose(m.jnt_range[:, 0], uf850.JOINT_LOWER, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.jnt_range[:, 1], uf850.JOINT_UPPER, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.jnt_axis, np.tile(uf850.JOINT_AXIS, (6, 1)), atol=1e-12)
+    for i, name in enumerate(uf850.LINK_NAMES):
         b = m.body(name).id
-        assert m.body_mass[b] == pytest.approx(C.LINK_MASSES[i], abs=1e-12)
-        np.testing.assert_allclose(m.body_ipos[b], C.LINK_COMS[i], atol=1e-12)
-        np.testing.assert_allclose(_full_inertia(m, b), _full_from_constants(C.LINK_INERTIAS[i]), atol=1e-9)
+        assert m.body_mass[b] == pytest.approx(uf850.LINK_MASSES[i], abs=1e-12)
+        np.testing.assert_allclose(m.body_ipos[b], uf850.LINK_COMS[i], atol=1e-12)
+        np.testing.assert_allclose(_full_inertia(m, b), _full_from_constants(uf850.LINK_INERTIAS[i]), atol=1e-9)
         if i == 0:
             continue
-        np.testing.assert_allclose(m.body_pos[b], C.JOINT_ORIGINS_XYZ[i - 1], atol=1e-12)
+        np.testing.assert_allclose(m.body_pos[b], uf850.JOINT_ORIGINS_XYZ[i - 1], atol=1e-12)
         R_mj = Rotation.from_quat(m.body_quat[b], scalar_first=True).as_matrix()
-        R_c = Rotation.from_euler("xyz", C.JOINT_ORIGINS_RPY[i - 1]).as_matrix()
+        R_c = Rotation.from_euler("xyz", uf850.JOINT_ORIGINS_RPY[i - 1]).as_matrix()
         np.testing.assert_allclose(R_mj, R_c, atol=1e-12)
-    assert m.body_subtreemass[m.body("link_base").id] == pytest.approx(C.LINK_MASSES.sum())
+    assert m.body_subtreemass[m.body("link_base").id] == pytest.approx(uf850.LINK_MASSES.sum())
     key = m.key("home").id
-    np.testing.assert_allclose(m.key_qpos[key], C.HOME_Q, atol=1e-12)
+    np.testing.assert_allclose(m.key_qpos[key], uf850.HOME_Q, atol=1e-12)
     assert m.site("attachment_site").bodyid == m.body("link6").id
 
 
@@ -78,21 +78,21 @@ def test_urdf_matches_constants(pin_arm):
     import pinocchio as pin
 
     model = pin_arm.model
-    np.testing.assert_allclose(model.lowerPositionLimit, C.JOINT_LOWER, atol=1e-12)
-    np.testing.assert_allclose(model.upperPositionLimit, C.JOINT_UPPER, atol=1e-12)
-    np.testing.assert_allclose(model.velocityLimit, C.MAX_JOINT_VELOCITY, atol=1e-12)
-    np.testing.assert_allclose(model.effortLimit, C.JOINT_EFFORT, atol=1e-12)
+    np.testing.assert_allclose(model.lowerPositionLimit, uf850.JOINT_LOWER, atol=1e-12)
+    np.testing.assert_allclose(model.upperPositionLimit, uf850.JOINT_UPPER, atol=1e-12)
+    np.testing.assert_allclose(model.velocityLimit, uf850.MAX_JOINT_VELOCITY, atol=1e-12)
+    np.testing.assert_allclose(model.effortLimit, uf850.JOINT_EFFORT, atol=1e-12)
     for j in range(1, 7):
         placement = model.jointPlacements[j]
-        np.testing.assert_allclose(placement.translation, C.JOINT_ORIGINS_XYZ[j - 1], atol=1e-12)
-        R_c = Rotation.from_euler("xyz", C.JOINT_ORIGINS_RPY[j - 1]).as_matrix()
+        np.testing.assert_allclose(placement.translation, uf850.JOINT_ORIGINS_XYZ[j - 1], atol=1e-12)
+        R_c = Rotation.from_euler("xyz", uf850.JOINT_ORIGINS_RPY[j - 1]).as_matrix()
         np.testing.assert_allclose(placement.rotation, R_c, atol=1e-12)
         inertia = model.inertias[j]
-        assert inertia.mass == pytest.approx(C.LINK_MASSES[j], abs=1e-12)
-        np.testing.assert_allclose(inertia.lever, C.LINK_COMS[j], atol=1e-12)
-        np.testing.assert_allclose(inertia.inertia, _full_from_constants(C.LINK_INERTIAS[j]), atol=1e-12)
+        assert inertia.mass == pytest.approx(uf850.LINK_MASSES[j], abs=1e-12)
+        np.testing.assert_allclose(inertia.lever, uf850.LINK_COMS[j], atol=1e-12)
+        np.testing.assert_allclose(inertia.inertia, _full_from_constants(uf850.LINK_INERTIAS[j]), atol=1e-12)
     # The base link's inertia is merged into the universe body by Pinocchio.
-    assert model.inertias[0].mass == pytest.approx(C.LINK_MASSES[0], abs=1e-12)
+    assert model.inertias[0].mass == pytest.approx(uf850.LINK_MASSES[0], abs=1e-12)
     assert isinstance(pin.__version__, str)
 
 
@@ -101,13 +101,13 @@ def test_forward_kinematics_mjcf_urdf_dh_agree(arm_model, pin_arm):
     d = mujoco.MjData(m)
     site = m.site("attachment_site").id
     qs = random_configurations(200)
-    dh_links = C.dh_link_poses(qs)  # [200, 6, 4, 4]
+    dh_links = uf850.dh_link_poses(qs)  # [200, 6, 4, 4]
     worst_pos, worst_rot = 0.0, 0.0
     for q, T_dh in zip(qs, dh_links):
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         T_pin = pin_arm.link_poses(q)
-        for i, name in enumerate(C.LINK_NAMES[1:]):
+        for i, name in enumerate(uf850.LINK_NAMES[1:]):
             b = m.body(name).id
             T_mj = np.eye(4)
             T_mj[:3, :3] = d.xmat[b].reshape(3, 3)
@@ -123,7 +123,7 @@ def test_forward_kinematics_mjcf_urdf_dh_agree(arm_model, pin_arm):
 
 def test_zero_pose_is_the_folded_pose():
     # Hand-computed from the DH table: z = d1 + a2 - d4 - d6, x = a3, flange facing down.
-    T = C.dh_flange_pose(np.zeros(6))
+    T = uf850.dh_flange_pose(np.zeros(6))
     np.testing.assert_allclose(T[:3, 3], [0.150, 0.0, 0.364 + 0.390 - 0.426 - 0.090], atol=1e-12)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-12)
 
@@ -192,14 +192,14 @@ def test_models_load_and_step_without_warnings(path):
 
 def test_scene_arm_matches_bare_arm(arm_model, robot):
     scene = robot.model
-    for name in C.LINK_NAMES[1:]:
+    for name in uf850.LINK_NAMES[1:]:
         a, s = arm_model.body(name).id, scene.body(name).id
         np.testing.assert_allclose(scene.body_pos[s], arm_model.body_pos[a], atol=1e-6)
         np.testing.assert_allclose(np.abs(scene.body_quat[s] @ arm_model.body_quat[a]), 1.0, atol=1e-9)
         assert scene.body_mass[s] == pytest.approx(arm_model.body_mass[a], rel=1e-5)
     # MuJoCo writes 6 significant digits; RobotModel restores the exact ranges after loading.
     np.testing.assert_allclose(scene.jnt_range, arm_model.jnt_range, atol=1e-12)
-    np.testing.assert_allclose(robot.home_q, C.HOME_Q, atol=1e-6)
+    np.testing.assert_allclose(robot.home_q, uf850.HOME_Q, atol=1e-6)
 
 
 def test_scene_frames_and_tool(robot):
@@ -214,7 +214,7 @@ def test_scene_frames_and_tool(robot):
         T_flange = robot.site_pose_world(q, "attachment_site")
         T_tip = robot.site_pose_world(q, "tool_tip")
         np.testing.assert_allclose(np.linalg.inv(T_flange) @ T_tip, robot.T_flange_tip, atol=1e-9)
-        np.testing.assert_allclose(robot.flange_pose_base(q), C.dh_flange_pose(q), atol=1e-6)
+        np.testing.assert_allclose(robot.flange_pose_base(q), uf850.dh_flange_pose(q), atol=1e-6)
     shaft = m.geom("comb_shaft").id
     assert m.geom_size[shaft][0] == pytest.approx(TOOL_RADIUS_M)
     assert robot.T_flange_tip[2, 3] == pytest.approx(TOOL_LENGTH_M)
@@ -222,10 +222,10 @@ def test_scene_frames_and_tool(robot):
     assert {"link6_collision", "comb_shaft", "d405_housing", "link3_forearm_collision"} <= names
     # Each shape's segment, placed by its link's DH pose, matches MuJoCo's geom placement.
     d = mujoco.MjData(m)
-    q = C.HOME_Q
+    q = uf850.HOME_Q
     d.qpos[:] = q
     mujoco.mj_kinematics(m, d)
-    links = np.concatenate([robot.T_world_base[None], robot.T_world_base @ C.dh_link_poses(q)])
+    links = np.concatenate([robot.T_world_base[None], robot.T_world_base @ uf850.dh_link_poses(q)])
     for s in robot.collision_shapes:
         g = m.geom(s.name).id
         mid = links[s.link] @ np.append(0.5 * (s.p0 + s.p1), 1.0)
@@ -235,7 +235,7 @@ def test_scene_frames_and_tool(robot):
 
 
 def test_home_keyframe_faces_down_where_documented():
-    T = C.dh_flange_pose(C.HOME_Q)
+    T = uf850.dh_flange_pose(uf850.HOME_Q)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-12)  # q5 = q3 - q2
     np.testing.assert_allclose(T[:3, 3], [0.351, 0.0, 0.646], atol=1e-3)
 

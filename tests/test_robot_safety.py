@@ -7,7 +7,7 @@ import pytest
 
 from hairbot.errors import ConfigError, SafetyViolation
 from hairbot.head import EYE_CENTERS, EYE_RADIUS, default_head
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.model import REPO_ROOT, default_robot
 from hairbot.robot.plan import PlanConfig, plan_stroke
 from hairbot.robot.safety import SafetyConfig, arm_geometry, check_hair_force, check_trajectory, head_distance
@@ -102,7 +102,7 @@ def test_joint_limit_and_workspace_violations(example):
     tr = example.trajectory
     robot = default_robot()
     q = tr.q.copy()
-    q[50:60, 4] = C.JOINT_UPPER[4] + 0.01
+    q[50:60, 4] = uf850.JOINT_UPPER[4] + 0.01
     report = check_trajectory(tr.t, q, tr.qd, tr.qdd, robot)
     pos = report.get("joint_position")
     assert not pos.passed and 50 <= pos.sample < 60 and pos.value == pytest.approx(-0.015, abs=1e-9)
@@ -190,7 +190,7 @@ def test_self_clearance_catches_a_folded_arm(example):
     assert example.report.get("self_clearance").passed
     q = tr.q.copy()
     # Fold the elbow fully and swing the wrist back: the tool ends up at the upper arm.
-    q[100:110] = [0.0, 0.0, C.JOINT_UPPER[2] - 0.01, 0.0, 0.0, 0.0]
+    q[100:110] = [0.0, 0.0, uf850.JOINT_UPPER[2] - 0.01, 0.0, 0.0, 0.0]
     q[100:110, 4] = -2.0
     report = check_trajectory(tr.t, q, tr.qd, tr.qdd, robot)
     sc = report.get("self_clearance")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hairbot.errors import ConfigError
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.assets import REPO_ROOT
 from hairbot.robot.plan import plan_stroke
 from hairbot.robot.timing import (
@@ -43,7 +43,7 @@ def smooth_path(n: int = 25, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     s = np.linspace(0.0, 1.0, n)
     amp = rng.uniform(-0.6, 0.6, (1, 6))
-    q = C.HOME_Q + amp * np.sin(np.pi * s)[:, None] + 0.3 * amp * s[:, None] ** 2
+    q = uf850.HOME_Q + amp * np.sin(np.pi * s)[:, None] + 0.3 * amp * s[:, None] ** 2
     return q, s * 2.0  # tau: 2 s of nominal path time
 
 
@@ -70,7 +70,7 @@ def test_time_path_stretches_a_path_too_fast_for_the_limits():
 
 
 def test_move_at_rest_is_a_straight_line_in_joint_space():
-    q0, q1 = C.HOME_Q, C.HOME_Q + np.array([0.4, -0.2, 0.3, 1.0, -0.5, 0.8])
+    q0, q1 = uf850.HOME_Q, uf850.HOME_Q + np.array([0.4, -0.2, 0.3, 1.0, -0.5, 0.8])
     q, qd, qdd = move_at_rest(q0, q1, LIMITS, DT)
     assert_within_limits(q, qd, qdd, LIMITS, DT)
     np.testing.assert_allclose(q[0], q0, atol=1e-12)
@@ -97,12 +97,12 @@ def test_ruckig_through_states_reaches_every_state():
 
 
 def test_verify_limits_rejects_violations():
-    q, qd, qdd = move_at_rest(C.HOME_Q, C.HOME_Q + 0.5, LIMITS, DT)
+    q, qd, qdd = move_at_rest(uf850.HOME_Q, uf850.HOME_Q + 0.5, LIMITS, DT)
     verify_limits(q, qd, qdd, LIMITS, DT)
     for mutate, needle in (
         (lambda a, b, c: b.__setitem__((10, 2), LIMITS.velocity[2] * 1.01), "velocity"),
         (lambda a, b, c: c.__setitem__((10, 1), LIMITS.acceleration[1] * 1.01), "acceleration"),
-        (lambda a, b, c: a.__setitem__((5, 4), C.JOINT_UPPER[4] + 0.01), "upper"),
+        (lambda a, b, c: a.__setitem__((5, 4), uf850.JOINT_UPPER[4] + 0.01), "upper"),
         (lambda a, b, c: b.__setitem__((-1, 0), 1e-3), "rest"),
     ):
         a, b, c = q.copy(), qd.copy(), qdd.copy()
@@ -112,8 +112,8 @@ def test_verify_limits_rejects_violations():
 
 
 def test_concatenate_labels_and_joins_segments():
-    a = move_at_rest(C.HOME_Q, C.HOME_Q + 0.1, LIMITS, DT)
-    b = move_at_rest(C.HOME_Q + 0.1, C.HOME_Q, LIMITS, DT)
+    a = move_at_rest(uf850.HOME_Q, uf850.HOME_Q + 0.1, LIMITS, DT)
+    b = move_at_rest(uf850.HOME_Q + 0.1, uf850.HOME_Q, LIMITS, DT)
     tr = concatenate([("out", *a), ("back", *b)], 100.0)
     assert [s.label for s in tr.segments] == ["out", "back"]
     assert tr.segments[0].stop == tr.segments[1].start == len(a[0])

@@ -27,7 +27,7 @@ _MORE = {
     "dh_link_poses": ".kinematics", "dh_flange_pose": ".kinematics", "tool_tip_and_axis": ".kinematics",
     "flange_targets": ".ik", "interpolate_poses": ".ik",
     "Segment": ".timing", "move_at_rest": ".timing", "ruckig_through_states": ".timing", "verify_limits": ".timing",
-    "arm_geometry": ".safety", "head_distance": ".safety",
+    "arm_geometry": ".geometry", "head_distance": ".geometry",
 }
 """Names importable from here for code written against earlier versions; not part of `__all__`."""
 

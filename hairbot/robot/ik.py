@@ -39,11 +39,11 @@ import numpy as np
 
 from hairbot.errors import ConfigError, UnreachablePose
 from hairbot.head import HeadModel, default_head
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.assets import ENV_GEOMS, FLANGE_SITE, IK_ROBOT_GEOMS
 from hairbot.robot.model import RobotModel
 
-MAX_REACH_M = C.DH_MODIFIED[2, 1] + math.hypot(C.DH_MODIFIED[3, 1], C.DH_MODIFIED[3, 2])
+MAX_REACH_M = uf850.DH_MODIFIED[2, 1] + math.hypot(uf850.DH_MODIFIED[3, 1], uf850.DH_MODIFIED[3, 2])
 """Shoulder (joint2 axis) to wrist centre at full stretch: a2 + |(a3, d4)| = 0.842 m."""
 
 
@@ -234,8 +234,8 @@ class StrokeIK:
         self.configuration_limit = mink.ConfigurationLimit(
             m, gain=0.9, min_distance_from_limits=self.config.joint_limit_margin_rad
         )
-        self._vmax = C.MAX_JOINT_VELOCITY * self.config.velocity_scale
-        self.velocity_limit = mink.VelocityLimit(m, {n: float(v) for n, v in zip(C.JOINT_NAMES, self._vmax)})
+        self._vmax = uf850.MAX_JOINT_VELOCITY * self.config.velocity_scale
+        self.velocity_limit = mink.VelocityLimit(m, {n: float(v) for n, v in zip(uf850.JOINT_NAMES, self._vmax)})
         self.robot_geoms = robot.geom_ids(IK_ROBOT_GEOMS)
         self.env_geoms = robot.geom_ids(ENV_GEOMS)
         self.collision_limit = mink.CollisionAvoidanceLimit(
@@ -246,7 +246,7 @@ class StrokeIK:
         )
         self.limits = [self.configuration_limit, self.velocity_limit, self.collision_limit]
         self._T_world_head = robot.T_world_head
-        self._shoulder_world = (robot.T_world_base @ np.array([0.0, 0.0, C.DH_MODIFIED[0, 2], 1.0]))[:3]
+        self._shoulder_world = (robot.T_world_base @ np.array([0.0, 0.0, uf850.DH_MODIFIED[0, 2], 1.0]))[:3]
         self._site = robot.flange_site
         self._SE3 = mink.SE3
 
@@ -295,7 +295,7 @@ class StrokeIK:
         key = np.arange(len(tips_head)) if key is None else key
         p_flange_head, _ = flange_targets(tips_head, axes_head, self.robot.T_flange_tip)
         # Wrist centre = flange + d6 * (tool axis): it must be within reach of the shoulder.
-        wrist_head = p_flange_head + C.DH_MODIFIED[5, 2] * np.asarray(axes_head)
+        wrist_head = p_flange_head + uf850.DH_MODIFIED[5, 2] * np.asarray(axes_head)
         wrist_world = wrist_head @ self._T_world_head[:3, :3].T + self._T_world_head[:3, 3]
         excess = np.linalg.norm(wrist_world - self._shoulder_world, axis=1) - MAX_REACH_M
         if (excess > 0).any():
@@ -335,16 +335,16 @@ class StrokeIK:
         z_world = z_head @ R.T
         q_seed = np.asarray(q_seed, dtype=np.float64)
         margin = cfg.joint_limit_margin_rad
-        if (q_seed < C.JOINT_LOWER).any() or (q_seed > C.JOINT_UPPER).any():
+        if (q_seed < uf850.JOINT_LOWER).any() or (q_seed > uf850.JOINT_UPPER).any():
             raise UnreachablePose(int(key[0]), math.inf, f"the seed configuration {np.round(q_seed, 4).tolist()} "
                                   "is outside the joint limits")
-        self._set_q(np.clip(q_seed, C.JOINT_LOWER + margin, C.JOINT_UPPER - margin))
+        self._set_q(np.clip(q_seed, uf850.JOINT_LOWER + margin, uf850.JOINT_UPPER - margin))
         n = len(tips_head)
-        q_out = np.empty((n, C.NUM_JOINTS))
+        q_out = np.empty((n, uf850.NUM_JOINTS))
         e_pos = np.empty(n)
         e_axis = np.empty(n)
         total = 0
-        lo, hi = C.JOINT_LOWER + margin, C.JOINT_UPPER - margin
+        lo, hi = uf850.JOINT_LOWER + margin, uf850.JOINT_UPPER - margin
         for i in range(n):
             iters = (first_pose_iterations or cfg.iterations_first_pose) if i == 0 else cfg.iterations_per_target
             dt = cfg.first_pose_dt_s if i == 0 else max(float(dt_s[i]), 1e-3)
@@ -379,8 +379,8 @@ class StrokeIK:
     def _diagnose(self, ep: float, ea: float, i: int) -> str:
         q = self._q()
         margin = self.config.joint_limit_margin_rad + 1e-3
-        at_limit = [C.JOINT_NAMES[j] for j in range(6) if q[j] < C.JOINT_LOWER[j] + margin or
-                    q[j] > C.JOINT_UPPER[j] - margin]
+        at_limit = [uf850.JOINT_NAMES[j] for j in range(6) if q[j] < uf850.JOINT_LOWER[j] + margin or
+                    q[j] > uf850.JOINT_UPPER[j] - margin]
         dist, pair = self.min_env_distance()
         why = []
         if at_limit:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.assets import T_FLANGE_TIP, uf850_urdf_path
 from hairbot.errors import ModelError
 from hairbot.robot.uf850_constants import dh_flange_pose, dh_link_poses
@@ -44,14 +44,14 @@ class ArmKinematics:
         self.model = pin.buildModelFromUrdf(str(path))
         self.data = self.model.createData()
         names = [self.model.names[i] for i in range(1, self.model.njoints)]
-        if tuple(names) != C.JOINT_NAMES:
-            raise ModelError(f"{path}: expected joints {C.JOINT_NAMES}, got {tuple(names)}")
-        self.flange_frame = self.model.getFrameId(C.FLANGE_LINK)
-        self.link_frames = [self.model.getFrameId(n) for n in C.LINK_NAMES[1:]]
+        if tuple(names) != uf850.JOINT_NAMES:
+            raise ModelError(f"{path}: expected joints {uf850.JOINT_NAMES}, got {tuple(names)}")
+        self.flange_frame = self.model.getFrameId(uf850.FLANGE_LINK)
+        self.link_frames = [self.model.getFrameId(n) for n in uf850.LINK_NAMES[1:]]
 
     def _check(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (C.NUM_JOINTS,):
+        if q.shape != (uf850.NUM_JOINTS,):
             raise ValueError(f"expected q of shape (6,), got {q.shape}")
         return q
 

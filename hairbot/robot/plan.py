@@ -28,7 +28,7 @@ import numpy as np
 
 from hairbot.errors import ConfigError, UnreachablePose
 from hairbot.head import HeadModel, default_head
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.ik import IKConfig, StrokeIK, interpolate_poses
 from hairbot.robot.kinematics import tool_tip_and_axis
 from hairbot.robot.model import RobotModel, default_robot
@@ -186,7 +186,7 @@ class StrokePlanner:
              raise_on_violation: bool = True) -> CheckedTrajectory:
         cfg = self.config
         q_start = np.asarray(q_start, dtype=np.float64)
-        if q_start.shape != (C.NUM_JOINTS,) or not np.isfinite(q_start).all():
+        if q_start.shape != (uf850.NUM_JOINTS,) or not np.isfinite(q_start).all():
             raise ConfigError(f"plan_stroke: expected q_start as 6 finite joint angles (rad), got {q_start!r}")
         t0 = time.perf_counter()
 
@@ -245,7 +245,7 @@ class StrokePlanner:
 
         # Checks.
         T_hb = self.robot.T_head_base
-        tip_b, axis_b = tool_tip_and_axis(C.dh_flange_pose(traj.q), self.robot.T_flange_tip)
+        tip_b, axis_b = tool_tip_and_axis(uf850.dh_flange_pose(traj.q), self.robot.T_flange_tip)
         tip_h = tip_b @ T_hb[:3, :3].T + T_hb[:3, 3]
         axis_h = axis_b @ T_hb[:3, :3].T
         planning = [

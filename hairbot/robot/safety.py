@@ -49,13 +49,18 @@ import numpy as np
 
 from hairbot.errors import ConfigError, SafetyViolation
 from hairbot.head import EYE_CENTERS, EYE_RADIUS, HeadModel, HeadRegion, default_head, head_regions
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
+from hairbot.robot.geometry import (  # noqa: F401  (arm_geometry, head_distance: re-exported)
+    TOOL_SHAPES,
+    ArmGeometry,
+    arm_geometry,
+    head_distance,
+    segment_distance,
+    self_pairs,
+    sqdist,
+)
 from hairbot.robot.model import RobotModel
 from hairbot.stroke import TOOL_RADIUS_M
-
-TOOL_SHAPES = ("comb_shaft", "comb_adapter", "d405_housing")
-"""Collision shapes that belong to the tool (for the speed rules and the shaft rule)."""
-
 
 @dataclass(kw_only=True)
 class SafetyConfig:
@@ -200,116 +205,6 @@ class SafetyReport:
         return [c.line() for c in self.checks]
 
 
-# ---------------------------------------------------------------------------------------------------------
-def _sqdist(points: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """|points - c|^2 over the last axis (3), without a reduction over a length-3 axis (slow in numpy)."""
-    x, y, z = points[..., 0] - c[0], points[..., 1] - c[1], points[..., 2] - c[2]
-    return x * x + y * y + z * z
-
-
-_HEAD_BOUNDS: dict[int, tuple] = {}
-
-
-def _head_bounds(head: HeadModel) -> tuple:
-    """(mesh AABB lo, hi, bounding-sphere centre, radius, grid lo, grid hi) of a head, computed once."""
-    key = id(head)
-    if key not in _HEAD_BOUNDS:
-        b_lo, b_hi = head.bounds
-        grid_hi = head.origin + (np.array(head.sdf_grid.shape) - 1) * head.voxel
-        _HEAD_BOUNDS[key] = (b_lo, b_hi, 0.5 * (b_lo + b_hi), 0.5 * float(np.linalg.norm(b_hi - b_lo)),
-                             head.origin, grid_hi)
-    return _HEAD_BOUNDS[key]
-
-
-def head_distance(head: HeadModel, points: np.ndarray, far_m: float = 0.1) -> np.ndarray:
-    """Signed distance to the head surface, m (negative inside). Points within `far_m` of the head's bounding
-    sphere get the grid's trilinear value (the grid reaches 5 cm beyond the head; beyond it, the distance to
-    the head's bounding box); farther points get their distance to the bounding sphere, a lower bound that
-    exceeds `far_m`. points [..., 3] -> [...]."""
-    p = np.asarray(points, dtype=np.float64)
-    b_lo, b_hi, center, radius, g_lo, g_hi = _head_bounds(head)
-    flat = p.reshape(-1, 3)
-    out = np.sqrt(_sqdist(flat, center)) - radius
-    near = np.flatnonzero(out < far_m)
-    if len(near):
-        q = flat[near]
-        inside = ((q >= g_lo) & (q <= g_hi)).all(axis=1)
-        d = np.sqrt((np.maximum(np.maximum(b_lo - q, q - b_hi), 0.0) ** 2).sum(axis=1))
-        if inside.any():
-            d[inside] = head.sdf(q[inside])
-        out[near] = d
-    return out.reshape(p.shape[:-1])
-
-
-@dataclass
-class ArmGeometry:
-    """Points sampled on the robot's collision shapes, per sample, in the head frame."""
-
-    points: np.ndarray  # [T, P, 3] m
-    radius: np.ndarray  # [P] m
-    link: np.ndarray  # [P] int 0..6
-    shape: np.ndarray  # [P] int, index into names
-    names: tuple[str, ...]
-    tip: np.ndarray  # [T, 3] m, tool tip
-    axis: np.ndarray  # [T, 3] unit, tip -> flange
-    dist_from_tip: np.ndarray  # [P] m along the tool for comb_shaft points, else nan
-
-
-_SHAPE_POINTS: dict[tuple[int, int, bool], tuple] = {}
-
-
-def _shape_points(robot: RobotModel, spacing: tuple[float, float], tool_only: bool) -> tuple:
-    """Per link: the sampled points of its collision shapes in the link frame, with their (inflated) radius,
-    shape index and distance from the tool tip along the comb (nan elsewhere); computed once per robot.
-    spacing: (arm, tool) maximum point spacing; each point's radius grows by half the actual spacing."""
-    key = (id(robot), spacing, tool_only)
-    if key not in _SHAPE_POINTS:
-        tip_local = robot.T_flange_tip[:3, 3]
-        per_link: dict[int, list] = {}
-        for s_index, s in enumerate(robot.collision_shapes):
-            is_tool = s.name in TOOL_SHAPES
-            if tool_only and not is_tool:
-                continue
-            length = float(np.linalg.norm(s.p1 - s.p0))
-            n = 1 if length < 1e-9 else max(2, math.ceil(length / spacing[1 if is_tool else 0]) + 1)
-            local = s.p0[None] + np.linspace(0.0, 1.0, n)[:, None] * (s.p1 - s.p0)[None]
-            radius = s.radius + (0.5 * length / (n - 1) if n > 1 else 0.0)
-            dist = np.linalg.norm(local - tip_local, axis=1) if s.name == "comb_shaft" else np.full(n, np.nan)
-            per_link.setdefault(s.link, []).append((local, np.full(n, radius), np.full(n, s_index), dist))
-        groups = []
-        for link in sorted(per_link):
-            parts = per_link[link]
-            groups.append((link, *(np.concatenate([p[i] for p in parts]) for i in range(4))))
-        _SHAPE_POINTS[key] = tuple(groups)
-    return _SHAPE_POINTS[key]
-
-
-def arm_geometry(robot: RobotModel, q: np.ndarray, spacing: tuple[float, float] = (0.02, 0.01),
-                 tool_only: bool = False) -> ArmGeometry:
-    """Batched forward kinematics (DH) of the robot's collision shapes and tool tip, head frame.
-    q [T, 6] -> ArmGeometry (points with radii inflated by half their spacing: see `_shape_points`).
-    tool_only: only the shapes in TOOL_SHAPES (cheaper; for speed checks)."""
-    q = np.asarray(q, dtype=np.float64)
-    T_hb = robot.T_head_base
-    if tool_only:
-        frames = {6: T_hb @ C.dh_flange_pose(q)}
-    else:
-        poses = T_hb @ C.dh_link_poses(q)
-        frames = {0: np.broadcast_to(T_hb, (len(q), 4, 4))} | {i + 1: poses[:, i] for i in range(C.NUM_JOINTS)}
-    groups = _shape_points(robot, (float(spacing[0]), float(spacing[1])), tool_only)
-    chunks = []
-    for link, local, _, _, _ in groups:
-        T = frames[link]
-        chunks.append(local @ T[:, :3, :3].transpose(0, 2, 1) + T[:, None, :3, 3])  # [T, n, 3]
-    T_tip = frames[6] @ robot.T_flange_tip
-    return ArmGeometry(
-        points=np.concatenate(chunks, axis=1), radius=np.concatenate([g[2] for g in groups]),
-        link=np.concatenate([np.full(len(g[1]), g[0]) for g in groups]), shape=np.concatenate([g[3] for g in groups]),
-        names=tuple(s.name for s in robot.collision_shapes), tip=T_tip[:, :3, 3], axis=-T_tip[:, :3, 2],
-        dist_from_tip=np.concatenate([g[4] for g in groups]),
-    )
-
-
 def _argmin2(a: np.ndarray) -> tuple[int, int]:
     k, p = np.unravel_index(int(np.argmin(a)), a.shape)
     return int(k), int(p)
@@ -354,7 +249,7 @@ def check_trajectory(
     head = head or default_head()
     t = np.asarray(t, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != C.NUM_JOINTS or len(q) < 4 or t.shape != (len(q),):
+    if q.ndim != 2 or q.shape[1] != uf850.NUM_JOINTS or len(q) < 4 or t.shape != (len(q),):
         raise ConfigError(f"check_trajectory: expected t [T] and q [T, 6] with T >= 4, got {t.shape}, {q.shape}")
     dt = float(np.diff(t).mean())
     if np.abs(np.diff(t) - dt).max() > 1e-9 * max(1.0, t[-1]):
@@ -362,15 +257,15 @@ def check_trajectory(
     checks: list[CheckResult] = []
 
     # Joints.
-    lo, hi = C.JOINT_LOWER + config.joint_limit_margin_rad, C.JOINT_UPPER - config.joint_limit_margin_rad
+    lo, hi = uf850.JOINT_LOWER + config.joint_limit_margin_rad, uf850.JOINT_UPPER - config.joint_limit_margin_rad
     margin = np.minimum(q - lo, hi - q)  # [T, 6]
     k, j = _argmin2(margin)
     checks.append(_check("joint_position", margin[k, j], 0.0, "rad", "min", k,
-                         f"{C.JOINT_NAMES[j]} margin to its limit (incl. {config.joint_limit_margin_rad} rad)"))
+                         f"{uf850.JOINT_NAMES[j]} margin to its limit (incl. {config.joint_limit_margin_rad} rad)"))
     for rule, order, limit in (
-        ("joint_velocity", 1, C.MAX_JOINT_VELOCITY * config.max_joint_velocity_fraction),
-        ("joint_acceleration", 2, C.MAX_JOINT_ACCELERATION * config.max_joint_acceleration_fraction),
-        ("joint_jerk", 3, C.MAX_JOINT_JERK * config.max_joint_jerk_fraction),
+        ("joint_velocity", 1, uf850.MAX_JOINT_VELOCITY * config.max_joint_velocity_fraction),
+        ("joint_acceleration", 2, uf850.MAX_JOINT_ACCELERATION * config.max_joint_acceleration_fraction),
+        ("joint_jerk", 3, uf850.MAX_JOINT_JERK * config.max_joint_jerk_fraction),
     ):
         deriv = np.diff(q, n=order, axis=0) / dt**order
         ratio = np.abs(deriv) / limit
@@ -378,7 +273,7 @@ def check_trajectory(
         # 1e-6 relative slack for round-off: the finite differences of an exact limit-riding profile.
         unit = ("rad/s", "rad/s^2", "rad/s^3")[order - 1]
         checks.append(_check(rule, abs(deriv[k, j]), limit[j] * (1 + 1e-6), unit, "max", k,
-                             f"{C.JOINT_NAMES[j]}, finite difference"))
+                             f"{uf850.JOINT_NAMES[j]}, finite difference"))
     rest = max(np.abs(qd[0]).max(), np.abs(qd[-1]).max(), np.abs(qdd[0]).max(), np.abs(qdd[-1]).max())
     checks.append(_check("rest_at_ends", rest, 1e-9, "rad/s | rad/s^2", "max", None,
                          "|qd| and |qdd| at the first and last samples"))
@@ -403,7 +298,7 @@ def check_trajectory(
     all_pts = np.concatenate([geo.points, geo.tip[:, None]], axis=1)  # [T, P+1, 3]
     all_r = np.concatenate([geo.radius, [TOOL_RADIUS_M]])
     all_names = [names[s] for s in geo.shape] + ["tool_tip"]
-    eye_d = np.sqrt(np.minimum(*(_sqdist(all_pts, c) for c in EYE_CENTERS))) - all_r
+    eye_d = np.sqrt(np.minimum(*(sqdist(all_pts, c) for c in EYE_CENTERS))) - all_r
     k, p = _argmin2(eye_d)
     checks.append(_check("eye_keepout", eye_d[k, p], EYE_RADIUS + config.eye_margin_m, "m", "min", k,
                          f"{all_names[p]} to the nearest eye centre"))
@@ -437,7 +332,7 @@ def check_trajectory(
     # Tool speed: every tool point (shaft samples, adapter, camera, tip).
     tool_cols = np.concatenate([np.flatnonzero(is_tool), [all_pts.shape[1] - 1]])
     tool_pts = all_pts[:, tool_cols]
-    speed = np.sqrt(_sqdist(np.diff(tool_pts, axis=0), np.zeros(3))) / dt  # [T-1, Q]
+    speed = np.sqrt(sqdist(np.diff(tool_pts, axis=0), np.zeros(3))) / dt  # [T-1, Q]
     near = np.minimum(dist[:-1, tool_cols], dist[1:, tool_cols]) < config.near_head_distance_m
     near_speed = np.where(near, speed, 0.0)
     k, p = _argmax2(near_speed)
@@ -452,46 +347,20 @@ def check_trajectory(
     return SafetyReport(checks=checks)
 
 
-SELF_PAIRS = (((4,), (0, 1)), ((5, 6), (0, 1, 2, 3)))
-"""Link groups checked against each other for self-collision: the forearm against the base and shoulder; the
-wrist, flange, tool and camera against the base, shoulder, upper arm and elbow. (Neighbouring links overlap
-at their joints by construction and are not compared.)"""
-
-
-_SELF_CACHE: dict[int, tuple] = {}
-
-
-def _self_pairs(robot: RobotModel) -> tuple:
-    """(links [S], p0 [S, 3], p1 [S, 3], pair index arrays i [K], j [K], radii [K], half lengths [K])."""
-    key = id(robot)
-    if key not in _SELF_CACHE:
-        shapes = robot.collision_shapes
-        pairs = [(i, j) for a, b in SELF_PAIRS for i, si in enumerate(shapes) if si.link in a
-                 for j, sj in enumerate(shapes) if sj.link in b]
-        i = np.array([p[0] for p in pairs], dtype=np.int64)
-        j = np.array([p[1] for p in pairs], dtype=np.int64)
-        radius = np.array([s.radius for s in shapes])
-        length = np.array([np.linalg.norm(s.p1 - s.p0) for s in shapes])
-        _SELF_CACHE[key] = (np.array([s.link for s in shapes]), np.stack([s.p0 for s in shapes]),
-                            np.stack([s.p1 for s in shapes]), i, j, radius[i] + radius[j],
-                            0.5 * (length[i] + length[j]))
-    return _SELF_CACHE[key]
-
-
 def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> CheckResult:
     """Smallest capsule-capsule distance (minus both radii) between the link groups of SELF_PAIRS."""
-    links, l0, l1, pi, pj, radii, half = _self_pairs(robot)
+    links, l0, l1, pi, pj, radii, half = self_pairs(robot)
     if len(pi) == 0:
         return CheckResult(rule="self_clearance", passed=True, value=None, limit=config.min_self_clearance_m,
                            unit="m", bound="min", detail="no shape pairs", skipped=True)
-    T_links = np.concatenate([np.broadcast_to(np.eye(4), (len(q), 1, 4, 4)), C.dh_link_poses(q)], axis=1)
+    T_links = np.concatenate([np.broadcast_to(np.eye(4), (len(q), 1, 4, 4)), uf850.dh_link_poses(q)], axis=1)
     T = T_links[:, links]  # [T, S, 4, 4]
     R, t = T[..., :3, :3], T[..., :3, 3]
     e0 = (R @ l0[None, :, :, None])[..., 0] + t  # [T, S, 3], base frame
     e1 = (R @ l1[None, :, :, None])[..., 0] + t
     p0, p1, q0, q1 = e0[:, pi], e1[:, pi], e0[:, pj], e1[:, pj]  # [T, K, 3]
     # Lower bound from the segments' bounding spheres; the exact distance only where the bound is close.
-    d = np.sqrt(_sqdist(0.5 * (p0 + p1 - q0 - q1), np.zeros(3))) - half - radii  # [T, K]
+    d = np.sqrt(sqdist(0.5 * (p0 + p1 - q0 - q1), np.zeros(3))) - half - radii  # [T, K]
     close = d < config.min_self_clearance_m + 0.05
     if close.any():
         d[close] = segment_distance(p0[close], p1[close], q0[close], q1[close]) - radii[np.nonzero(close)[1]]
@@ -500,30 +369,6 @@ def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> C
     exact = "" if close[k, p] else " (lower bound: all pairs farther than 6 cm)"
     return _check("self_clearance", d[k, p], config.min_self_clearance_m, "m", "min", k,
                   f"{names[pi[p]].name} - {names[pj[p]].name}{exact}")
-
-
-def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Distance between segments p0-p1 and q0-q1 (Ericson, Real-Time Collision Detection 5.1.9), vectorised.
-    [..., 3] each -> [...]."""
-    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a = (d1 * d1).sum(-1)
-    e = (d2 * d2).sum(-1)
-    f = (d2 * r).sum(-1)
-    c = (d1 * r).sum(-1)
-    b = (d1 * d2).sum(-1)
-    eps = 1e-12
-    denom = a * e - b * b
-    safe_a = np.maximum(a, eps)
-    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
-    s = np.where(e <= eps, np.clip(-c / safe_a, 0.0, 1.0), s)  # q is a point
-    s = np.where(a <= eps, 0.0, s)  # p is a point
-    t = np.where(e > eps, (b * s + f) / np.maximum(e, eps), 0.0)
-    # Clamp t to [0, 1] and recompute s for the clamped t.
-    s = np.where(t < 0.0, np.where(a > eps, np.clip(-c / safe_a, 0.0, 1.0), 0.0), s)
-    s = np.where(t > 1.0, np.where(a > eps, np.clip((b - c) / safe_a, 0.0, 1.0), 0.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    closest = (p0 + s[..., None] * d1) - (q0 + t[..., None] * d2)
-    return np.sqrt((closest * closest).sum(-1))
 
 
 def _face_check(head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.ndarray, names: list[str],

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from hairbot.errors import ConfigError, HairbotError
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 
 
 class TimingError(HairbotError):
@@ -91,8 +91,8 @@ class JointLimits:
         """The arm's limits with velocity and acceleration scaled by `scale`, jerk by `jerk_scale` (default:
         `scale`)."""
         jerk_scale = scale if jerk_scale is None else jerk_scale
-        return cls(lower=C.JOINT_LOWER.copy(), upper=C.JOINT_UPPER.copy(), velocity=C.MAX_JOINT_VELOCITY * scale,
-                   acceleration=C.MAX_JOINT_ACCELERATION * scale, jerk=C.MAX_JOINT_JERK * jerk_scale)
+        return cls(lower=uf850.JOINT_LOWER.copy(), upper=uf850.JOINT_UPPER.copy(), velocity=uf850.MAX_JOINT_VELOCITY * scale,
+                   acceleration=uf850.MAX_JOINT_ACCELERATION * scale, jerk=uf850.MAX_JOINT_JERK * jerk_scale)
 
     def slowed(self, factor: float) -> "JointLimits":
         """Limits for the same paths run `factor` times slower (velocity / f, acceleration / f^2, jerk / f^3)."""
@@ -119,7 +119,7 @@ class JointTrajectory:
     qdd: np.ndarray
     rate_hz: float
     segments: list[Segment] = field(default_factory=list)
-    joint_names: tuple[str, ...] = C.JOINT_NAMES
+    joint_names: tuple[str, ...] = uf850.JOINT_NAMES
 
     @property
     def duration_s(self) -> float:
@@ -138,15 +138,15 @@ class JointTrajectory:
 def _ruckig_input(limits: JointLimits, dt: float) -> tuple:
     import ruckig
 
-    otg = ruckig.Ruckig(C.NUM_JOINTS, dt)
-    inp = ruckig.InputParameter(C.NUM_JOINTS)
+    otg = ruckig.Ruckig(uf850.NUM_JOINTS, dt)
+    inp = ruckig.InputParameter(uf850.NUM_JOINTS)
     inp.max_velocity = limits.velocity.tolist()
     inp.max_acceleration = limits.acceleration.tolist()
     inp.max_jerk = limits.jerk.tolist()
     inp.min_position = limits.lower.tolist()
     inp.max_position = limits.upper.tolist()
     inp.duration_discretization = ruckig.DurationDiscretization.Discrete
-    return otg, inp, ruckig.Trajectory(C.NUM_JOINTS), ruckig
+    return otg, inp, ruckig.Trajectory(uf850.NUM_JOINTS), ruckig
 
 
 def _sample(trajectory, dt: float, include_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -165,7 +165,7 @@ def move_at_rest(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, dt: float)
     inp.current_position = np.asarray(q0, float).tolist()
     inp.target_position = np.asarray(q1, float).tolist()
     for name in ("current_velocity", "current_acceleration", "target_velocity", "target_acceleration"):
-        setattr(inp, name, [0.0] * C.NUM_JOINTS)
+        setattr(inp, name, [0.0] * uf850.NUM_JOINTS)
     result = otg.calculate(inp, traj)
     if result != ruckig.Result.Working:
         raise TimingError(f"Ruckig failed on the rest-to-rest move from {np.round(q0, 4).tolist()} to "
@@ -255,7 +255,7 @@ def time_path(
     """
     q = np.asarray(q, dtype=np.float64)
     tau = np.asarray(tau, dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != C.NUM_JOINTS or len(q) < 2 or tau.shape != (len(q),):
+    if q.ndim != 2 or q.shape[1] != uf850.NUM_JOINTS or len(q) < 2 or tau.shape != (len(q),):
         raise TimingError(f"time_path: expected q [N>=2, 6] and tau [N], got {q.shape} and {tau.shape}")
     if tau[0] != 0.0 or not (np.diff(tau) > 0).all():
         raise TimingError("time_path: tau must increase strictly from 0")
@@ -314,14 +314,14 @@ def verify_limits(
     for what, excess, tol in checks:
         if (excess > tol).any():
             k, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
-            raise TimingError(f"sample {k}: {C.JOINT_NAMES[j]} {what} by {excess[k, j]:.3g} rad")
+            raise TimingError(f"sample {k}: {uf850.JOINT_NAMES[j]} {what} by {excess[k, j]:.3g} rad")
     jerk = np.diff(qdd, axis=0) / dt
     for what, value, limit in (("velocity", qd, limits.velocity), ("acceleration", qdd, limits.acceleration),
                                ("jerk", jerk, limits.jerk)):
         ratio = np.abs(value) / limit
         if (ratio > 1.0 + rtol).any():
             k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-            raise TimingError(f"sample {k}: {C.JOINT_NAMES[j]} {what} {value[k, j]:.4g} exceeds the limit "
+            raise TimingError(f"sample {k}: {uf850.JOINT_NAMES[j]} {what} {value[k, j]:.4g} exceeds the limit "
                               f"{limit[j]:.4g}")
     for where, k in (("start", 0), ("end", -1)):
         if np.abs(qd[k]).max() > 1e-9 or np.abs(qdd[k]).max() > 1e-9:
