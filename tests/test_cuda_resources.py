@@ -37,3 +37,9 @@ def test_reads_registers_and_code_size_of_every_kernel(tmp_path):
     assert 8 <= forward[0]["registers"] <= 64
     assert forward[0].get("frame_bytes", 0) == 0
     assert 256 <= forward[0]["code_bytes"] <= 65536
+
+
+def test_a_package_stands_for_its_modules_that_hold_kernels():
+    tool = load_tool()
+    assert tool.kernel_modules("hairbot.sim.kernels") == ["hairbot.sim.kernels.step", "hairbot.sim.kernels.strand_solve"]
+    assert tool.kernel_modules("hairbot.sim.contacts") == ["hairbot.sim.contacts"]

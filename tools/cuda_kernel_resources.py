@@ -3,11 +3,12 @@
     python tools/cuda_kernel_resources.py                          # hairbot.sim.kernels for sm_90 (H100)
     python tools/cuda_kernel_resources.py hairbot.scene.batched --arch 90 --json out/kernel_resources.json
 
-Warp compiles the module ahead of time with NVRTC (`warp.compile_aot_module`; no driver needed), and the
-figures are read from the CUBIN's ELF: the per-kernel EIATTR_REGCOUNT / EIATTR_FRAME_SIZE records of
-`.nv.info` and the size of `.text.<kernel>`. Registers bound occupancy (65,536 per SM on sm_90: a kernel of
-R registers runs at most 65,536 / (R x threads per block) blocks per SM); a non-zero frame means spills to
-local memory.
+A package (such as `hairbot.sim.kernels`) stands for each of its modules that holds kernels: Warp builds
+every Python module as a module of its own. Warp compiles each ahead of time with NVRTC
+(`warp.compile_aot_module`; no driver needed), and the figures are read from the CUBIN's ELF: the per-kernel
+EIATTR_REGCOUNT / EIATTR_FRAME_SIZE records of `.nv.info` and the size of `.text.<kernel>`. Registers bound
+occupancy (65,536 per SM on sm_90: a kernel of R registers runs at most 65,536 / (R x threads per block)
+blocks per SM); a non-zero frame means spills to local memory.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import pkgutil
 import re
 import struct
 import tempfile
@@ -65,18 +67,34 @@ def kernel_resources(cubin: bytes) -> dict[str, dict[str, int]]:
     return {k: v for k, v in found.items() if "registers" in v}
 
 
+def kernel_modules(name: str) -> list[str]:
+    """The Python modules named `name`, or under package `name`, that hold Warp kernels, in name order."""
+    module = importlib.import_module(name)
+    names = [name]
+    if hasattr(module, "__path__"):
+        names += sorted(info.name for info in pkgutil.walk_packages(module.__path__, prefix=f"{name}."))
+    for n in names:
+        importlib.import_module(n)
+    return [n for n in names if wp.get_module(n).kernels]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("module", nargs="?", default="hairbot.sim.kernels", help="Python module holding kernels")
+    parser.add_argument("module", nargs="?", default="hairbot.sim.kernels",
+                        help="Python module or package holding kernels")
     parser.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100/H200)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.config.quiet = True
     wp.init()
-    module = importlib.import_module(args.module)
+    modules = kernel_modules(args.module)
+    if not modules:
+        raise SystemExit(f"{args.module} holds no Warp kernels")
+    resources: dict[str, dict[str, int]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        paths = wp.compile_aot_module(module, arch=args.arch, use_ptx=False, module_dir=tmp)
-        resources = kernel_resources(Path(paths[0]).read_bytes())
+        for name in modules:
+            paths = wp.compile_aot_module(name, arch=args.arch, use_ptx=False, module_dir=tmp)
+            resources.update(kernel_resources(Path(paths[0]).read_bytes()))
     rows = {}
     for name, r in sorted(resources.items()):
         if "_cuda_kernel_backward" in name:

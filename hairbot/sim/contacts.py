@@ -4,30 +4,55 @@ Each substep the particles are sorted by their cell, world by world, of a grid 2
 distance, or half of one in dense hair: `cells_per_reach`), and their positions, substep-start positions,
 inverse masses and strands copied in that order (`ContactGrid.build`). A cell's particles then lie side by
 side in memory: a query reads them in a run instead of following indices into the strand-ordered arrays,
-whose loads scatter over the whole state (a hash grid's way; on an H100 this took the paper-scale step from
-42 to 158 steps/s, BENCHMARKS.md). The pass (`inter_strand_contacts`) walks the particles in cell order too,
-so neighbouring threads read the same cells, and a row of cells along x is one run.
+whose loads would scatter over the whole state. The pass (`inter_strand_contacts`) walks the particles in
+cell order too, so neighbouring threads read the same cells, and a row of cells along x is one run.
 
 Not every particle takes part: a strand's contact particles are every m-th vertex back from its tip, m
-from `SimConfig.contact_spacing` (`contact_strides`), and each stands for the m vertices around it (its
-inverse mass over m in a pair's split; its correction moves its neighbours by hat weights,
-`apply_contact_deltas`). The paper's 1 cm particles overlap 2-16 fold along a strand, and the pass's work
-grows with the square of the particles in it.
+from `SimConfig.contact_spacing` (`contact_strides`, in `hairbot.sim.contact_layout`), and each stands for
+the m vertices around it (its inverse mass over m in a pair's split; its correction moves its neighbours by
+hat weights, `apply_contact_deltas`): the pass's work grows with the square of the particles in it.
+Lengths in m.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import warp as wp
 
 from hairbot.errors import ConfigError
-from hairbot.sim.kernels import EPS, SLACK_ROUNDING, is_finite3
+from hairbot.sim.contact_layout import (
+    CUDA_FULL_CELLS_FROM,
+    DENSE_PARTICLES_PER_CELL,
+    cells_per_reach,
+    contact_strides,
+    members_per_strand,
+    slots_per_axis,
+    strided_members,
+)
+from hairbot.sim.kernels.colliders import SLACK_ROUNDING
+from hairbot.sim.kernels.geometry import EPS, is_finite3
+
+__all__ = [  # the layout helpers are re-exported: `contacts.contact_strides` and the like
+    "CUDA_FULL_CELLS_FROM",
+    "DENSE_PARTICLES_PER_CELL",
+    "FAR_AWAY",
+    "MAX_CONTACT_STRANDS",
+    "MOVING_M",
+    "ContactGrid",
+    "Query",
+    "SortedParticles",
+    "apply_contact_deltas",
+    "cells_per_reach",
+    "contact_strides",
+    "inter_strand_contacts",
+    "members_per_strand",
+    "slots_per_axis",
+    "strided_members",
+]
 
 MOVING_M = wp.constant(1.0e-6)
-"""A particle whose prediction left its substep start by more than this counts as moving (~0.5 mm/s): only
-moving particles look for contact partners."""
+"""A particle whose prediction left its substep start by more than this, m, counts as moving: only moving
+particles look for contact partners."""
 
 FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
 """Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
@@ -190,79 +215,6 @@ def list_queries(querying: wp.array(dtype=int), first: wp.array(dtype=int), coun
         out.query_count[0] = first[i] + querying[i]
 
 
-def slots_per_axis(particles_per_world: int, cells_per_reach: int = 1) -> int:
-    """Cell slots per axis and world: a power of two in [16, 64 n] with about four slots per particle per
-    cell of the contact distance (n = cells_per_reach). 64 n cells of the paper's 1 cm / n span a whole head
-    of hair (no two of its cells share a slot); at 32 worlds of 200K particles the slots' start and end take
-    67 MB n^3."""
-    per_axis = (4.0 * particles_per_world) ** (1.0 / 3.0) * cells_per_reach
-    return int(min(64 * cells_per_reach, max(16, 2 ** math.ceil(math.log2(per_axis)))))
-
-
-def contact_strides(rest_positions: np.ndarray, radius: float, spacing: float) -> np.ndarray:
-    """Per strand of all worlds [W * S]: m, the stride of its contact particles (every m-th vertex counted
-    back from the tip: `strided_members`).
-
-    rest_positions [W, S, N, 3]. m is the largest stride whose rest arc between contact particles stays within
-    `spacing` x 2 r, at least 1 (every vertex); spacing 0 keeps every particle. The paper's 1 cm particles
-    on vertices 0.6-4 mm apart overlap 2-16 fold along a strand: each one found the partners its neighbours
-    along the strand found too, and the work grows with the square of the particles in contact.
-    """
-    rest = np.asarray(rest_positions, dtype=np.float64)
-    W, S, N = rest.shape[:3]
-    if N < 2 or spacing == 0.0:
-        return np.ones(W * S, dtype=np.int32)
-    longest = np.linalg.norm(np.diff(rest, axis=2), axis=-1).reshape(W * S, N - 1).max(axis=1)
-    stride = np.floor(spacing * 2.0 * radius / np.maximum(longest, 1e-12))
-    return np.clip(stride, 1, N - 1).astype(np.int32)
-
-
-def members_per_strand(strides: np.ndarray, num_vertices: int) -> np.ndarray:
-    """Contact particles of each strand at its stride (`strided_members`)."""
-    return (num_vertices - 1) // np.asarray(strides, dtype=np.int64) + 1
-
-
-def strided_members(strides: np.ndarray, num_vertices: int) -> np.ndarray:
-    """Global indices (ascending) of the contact particles: vertex v of strand g when (N - 1 - v) % m_g == 0."""
-    N = num_vertices
-    m = np.asarray(strides, dtype=np.int64)
-    per_strand = members_per_strand(m, N)
-    first = np.cumsum(per_strand) - per_strand  # each strand's first member in the list
-    k = np.arange(per_strand.sum()) - np.repeat(first, per_strand)  # 0 at the member nearest the root
-    g = np.repeat(np.arange(len(m)), per_strand)
-    return (g * N + N - 1 - (np.repeat(per_strand, per_strand) - 1 - k) * np.repeat(m, per_strand)).astype(np.int32)
-
-
-DENSE_PARTICLES_PER_CELL = 8.0
-"""Particles per occupied cell of one contact distance from which half-width cells pay (`cells_per_reach`)."""
-
-
-CUDA_FULL_CELLS_FROM = 400_000
-"""Contact particles (all worlds) from which full-width cells pay on CUDA whatever the density (`cells_per_reach`)."""
-
-
-def cells_per_reach(rest_positions: np.ndarray, radius: float, contact_particles: int = 0,
-                    cuda: bool = False) -> int:
-    """Grid cells per contact distance for a hairstyle: 2 in dense hair, 1 in sparse hair and in large batches
-    on CUDA.
-
-    Half-width cells hold half the candidates beyond reach but cost 5 lookups a row instead of 3 and 25 rows
-    instead of 9: on the CPU the paper's 2K x 100 strands (22-77 particles per occupied 1 cm cell) run their
-    contacts 16 % faster with them, cpu-small's 200 x 32 (about one particle per 4 mm cell) twice as slowly.
-    On CUDA the extra rows are extra threads, which hide latency while few particles query and cost issue
-    slots once the queries fill the device: on an H200, one paper world (101,750 contact particles) ran 18 %
-    faster with half-width cells at the first loaded steps (+-2 % with the hair moving), 8 worlds (814,000)
-    1-11 % and 32 worlds 9-14 % faster with full-width cells (BENCHMARKS.md). rest_positions: the first
-    world's contact particles; contact_particles: those of all worlds.
-    """
-    if cuda and contact_particles >= CUDA_FULL_CELLS_FROM:
-        return 1
-    points = np.asarray(rest_positions, dtype=np.float64).reshape(-1, 3)
-    cells = np.floor(points[np.isfinite(points).all(axis=1)] / (2.0 * radius)).astype(np.int64)
-    occupied = len(np.unique(cells, axis=0)) if len(cells) else 1
-    return 2 if len(cells) / occupied >= DENSE_PARTICLES_PER_CELL else 1
-
-
 class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
@@ -381,7 +333,7 @@ def row_runs(s: SortedParticles, q: Query, r: int, reach: float) -> wp.vec4i:
     gap_z = wp.max(wp.abs(xp[2] - (float(row[1]) + 0.5) * cw) - 0.5 * cw, 0.0)
     chord2 = (reach + SLACK_ROUNDING) * (reach + SLACK_ROUNDING) - gap_y * gap_y - gap_z * gap_z
     if chord2 <= 0.0:
-        return wp.vec4i(0, 0, 0, 0)  # out of reach (at n = 1 on average 4 of the 9 rows' corners)
+        return wp.vec4i(0, 0, 0, 0)  # out of reach (mostly corner rows)
     chord = wp.sqrt(chord2)
     first = wp.max(own[0] - n, int(wp.floor((xp[0] - chord) / cw)))
     last = wp.min(own[0] + n, int(wp.floor((xp[0] + chord) / cw)))
@@ -466,22 +418,19 @@ def inter_strand_contacts(
     j-th querying particle (`SortedParticles.queries`) takes rows t, t + threads_per_particle, ... of the
     (2 n + 1)^2 rows of 2 n + 1 cells around it (`ContactGrid.rows`, their runs from `row_runs`). A warp is
     one row of 32 queries in cell order: particles of the same few cells, whose rows hold nearly the same
-    runs, so its threads loop about as long and read the same candidates (launched over (slot, thread), a
-    warp held the 25 rows of one particle and waited on the longest, and most warps held no query).
+    runs, so its threads loop about as long and read the same candidates.
 
     A pair is kept from getting closer than min(2 r, its distance at the start of the substep): strands that
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
     Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
-    to its partner (a pair of two moving particles is taken once, by the later slot: in the moving region
-    most partners move, and each used to compute the pair). Corrections and contacts are summed per sorted
+    to its partner (a pair of two moving particles is taken once, by the later slot). Corrections and contacts are summed per sorted
     slot (`ContactGrid.delta`, `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
 
     The cells of a row along x are consecutive slots, so their particles are one run of the sorted order
-    (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row is its own
-    thread: at the paper's density a 2 r ball holds ~100 particles and the cells around it several hundred,
-    and one thread walking them all waited on each load in turn (on an H100 this pass was 77 % of a
-    paper-scale step while combing). On the CPU one thread takes all rows.
+    (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row can be its own
+    thread: in dense hair the cells around a particle hold hundreds of candidates, and one thread walking
+    them all waits on each load in turn. On the CPU one thread takes all rows.
     """
     t, j = wp.tid()
     if j >= s.query_count[0]:
