@@ -10,7 +10,7 @@ import warp as wp
 
 from hairbot.errors import ConfigError, SimulationDiverged
 from hairbot.head import default_head
-from hairbot.sim import HairInputError, HairSolver, SimConfig, checks
+from hairbot.sim import HairInputError, HairSolver, SimConfig, SolverOptions, checks
 
 
 def spiky_hair(strands: int = 40, vertices: int = 12, length: float = 0.06, seed: int = 0) -> np.ndarray:
@@ -51,8 +51,8 @@ def test_rejects_bad_input_with_clear_errors():
         HairSolver(hair[..., :2], config(), device="cpu")
     with pytest.raises(HairInputError, match="one twist gap or 2"):
         HairSolver(np.stack([hair, hair]), config(), twist_gap=[10, 12, 14], device="cpu")
-    with pytest.raises(ConfigError, match="solve_registers must be None or in 32..255, got 8"):
-        HairSolver(hair, config(), device="cpu", solve_registers=8)
+    with pytest.raises(ConfigError, match=r"SolverOptions.solve_registers: expected None or in 32\.\.255, got 8"):
+        HairSolver(hair, config(), device="cpu", options=SolverOptions(solve_registers=8))
     solver = HairSolver(hair, config(), device="cpu")
     with pytest.raises(HairInputError, match="non-finite"):
         solver.set_tool([0.0, np.inf, 0.0], [0.0, 0.0, 1.0])
@@ -217,6 +217,24 @@ def test_a_comb_beside_the_clamped_root_does_not_lever_the_first_free_vertex():
     assert np.abs(solver.positions()[0] - strand).max() < 1e-4
 
 
+def test_solver_options_validate_and_the_old_keywords_still_map_onto_them():
+    hair = spiky_hair(strands=6, vertices=6)
+    for field, value, expected in (("lanes_per_strand", 0, "None or in 1..1024"),
+                                   ("contact_cells_per_reach", 4, "None or in 1..3"),
+                                   ("contact_threads", 0, "None or >= 1"), ("use_graph", "yes", "None, True or False")):
+        with pytest.raises(ConfigError, match=f"SolverOptions.{field}: expected {expected}, got {value!r}"):
+            SolverOptions(**{field: value}).validate()
+    assert SolverOptions().validate() == SolverOptions()
+    with pytest.warns(DeprecationWarning, match="split_sweep"):
+        legacy = HairSolver(hair, config(), device="cpu", split_sweep=True, contact_threads=1)
+    assert legacy.options == SolverOptions(split_sweep=True, contact_threads=1) and legacy.split_sweep
+    with pytest.warns(DeprecationWarning):  # on top of the options given
+        both = HairSolver(hair, config(), device="cpu", options=SolverOptions(contact_threads=1), split_sweep=True)
+    assert both.options == legacy.options
+    with pytest.raises(TypeError, match="unexpected keyword argument 'lanes'"):
+        HairSolver(hair, config(), device="cpu", lanes=4)
+
+
 @pytest.mark.cuda
 def test_cuda_matches_cpu():
     hair = spiky_hair()
@@ -228,15 +246,15 @@ def test_cuda_matches_cpu():
 @pytest.mark.cuda
 def test_cuda_graph_needs_the_memory_pool_and_replays_the_uncaptured_step():
     hair = spiky_hair()
-    eager = run(HairSolver(hair, config(), device="cuda:0", use_graph=False), 10)
-    captured = run(HairSolver(hair, config(), device="cuda:0", use_graph=True), 10)
+    eager = run(HairSolver(hair, config(), device="cuda:0", options=SolverOptions(use_graph=False)), 10)
+    captured = run(HairSolver(hair, config(), device="cuda:0", options=SolverOptions(use_graph=True)), 10)
     np.testing.assert_allclose(captured, eager, atol=1e-5)
     device = wp.get_device("cuda:0")
     pooled = wp.is_mempool_enabled(device)
     try:
         wp.set_mempool_enabled(device, False)
         with pytest.raises(ConfigError, match="memory pool"):
-            HairSolver(hair, config(), device="cuda:0", use_graph=True)
+            HairSolver(hair, config(), device="cuda:0", options=SolverOptions(use_graph=True))
         assert not HairSolver(hair, config(), device="cuda:0")._use_graph  # the default steps uncaptured
     finally:
         wp.set_mempool_enabled(device, pooled)
@@ -270,7 +288,7 @@ def test_split_sweep_gives_the_fused_solve_bits_on_the_cpu():
     hair = spiky_hair(strands=60, vertices=40, length=0.12)
     states = []
     for split in (False, True):
-        solver = HairSolver(hair, scheduled(), device="cpu", split_sweep=split)
+        solver = HairSolver(hair, scheduled(), device="cpu", options=SolverOptions(split_sweep=split))
         peak = comb_sweep(solver, hair, 30)
         state = solver.get_state()
         states.append((state.positions, state.velocities, state.resting, peak))
@@ -291,8 +309,9 @@ def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers,
     cfg = config() if gravity == "always" else scheduled()
     finals = []
     for device, lanes_per_strand, cap in (("cpu", None, None), ("cuda:0", lanes, registers)):
-        solver = HairSolver(hair, cfg, device=device, lanes_per_strand=lanes_per_strand, solve_registers=cap,
-                            split_sweep=split and device != "cpu")
+        options = SolverOptions(lanes_per_strand=lanes_per_strand, solve_registers=cap,
+                                split_sweep=split and device != "cpu")
+        solver = HairSolver(hair, cfg, device=device, options=options)
         comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
         if gravity == "scheduled":
@@ -307,7 +326,7 @@ def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers,
 def test_pose_conversion_round_trips_including_half_turns():
     from scipy.spatial.transform import Rotation
 
-    from hairbot.sim.solver import _matrix, _pose7
+    from hairbot.sim.frames import matrix, pose7
 
     rots = Rotation.random(50, random_state=0).as_matrix()
     half_turns = Rotation.from_rotvec(np.pi * np.array([[1, -1, 0], [0, 1, 1], [1, 0, 0]]) / np.array(
@@ -315,7 +334,7 @@ def test_pose_conversion_round_trips_including_half_turns():
     T = np.tile(np.eye(4), (53, 1, 1))
     T[:, :3, :3] = np.concatenate([rots, half_turns])
     T[:, :3, 3] = np.random.default_rng(0).normal(size=(53, 3))
-    np.testing.assert_allclose(_matrix(_pose7(T)), T, atol=1e-12)
+    np.testing.assert_allclose(matrix(pose7(T)), T, atol=1e-12)
 
 
 def test_resting_hair_stays_put_when_the_head_sits_far_from_the_world_origin():
@@ -421,10 +440,10 @@ def test_sleeping_hair_follows_a_moving_head():
 def test_head_slack_bounds_hold_against_brute_force_samples_of_the_distance_grid():
     """A particle within its slack skips the head's distance field: sound only if the sampled distance changes
     no faster than the Lipschitz bound, and points outside the grid are at least the boundary clearance away."""
-    from hairbot.sim.solver import _distance_grid_bounds
+    from hairbot.sim.rest_data import distance_grid_bounds
 
     head = default_head()
-    lipschitz, boundary = _distance_grid_bounds(head.sdf_grid, head.voxel)
+    lipschitz, boundary = distance_grid_bounds(head.sdf_grid, head.voxel)
     assert lipschitz >= np.sqrt(3.0) and boundary > 0.0
     rng = np.random.default_rng(0)
     lo, hi = head.origin, head.origin + head.voxel * (np.array(head.sdf_grid.shape) - 1)
@@ -436,7 +455,7 @@ def test_head_slack_bounds_hold_against_brute_force_samples_of_the_distance_grid
     for face in (g[0], g[-1], g[:, 0], g[:, -1], g[:, :, 0], g[:, :, -1]):
         assert face.min() >= boundary
     # Steep grids (not exact distances) get a larger bound.
-    steep, _ = _distance_grid_bounds(3.0 * g, head.voxel)
+    steep, _ = distance_grid_bounds(3.0 * g, head.voxel)
     assert steep == pytest.approx(3.0 * lipschitz)
 
 
@@ -761,8 +780,8 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     assert contacts.cells_per_reach(dense, 0.005, contacts.CUDA_FULL_CELLS_FROM, cuda=False) == 2
     hair = spiky_hair(strands=20, vertices=8, length=0.05)
     assert HairSolver(hair, scheduled(), device="cpu").contact_threads == 1
-    with pytest.raises(ConfigError, match=r"contact_threads must be in 1\.\.9 \(the rows of contact cells"):
-        HairSolver(hair, scheduled(), device="cpu", contact_threads=10)
+    with pytest.raises(ConfigError, match=r"contact_threads: expected 1\.\.9 \(the rows of contact cells"):
+        HairSolver(hair, scheduled(), device="cpu", options=SolverOptions(contact_threads=10))
     with pytest.raises(ConfigError, match="overflow the int32 sort keys; run at most 8191 worlds"):
         contacts.ContactGrid(9000, 2000, 100, 0.005, wp.get_device("cpu"))
     with pytest.raises(ConfigError, match="strands a solver's contact pass can tell apart"):

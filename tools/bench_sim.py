@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig
+from hairbot.sim import HairSolver, SimConfig, SolverOptions
 from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
 from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
@@ -48,9 +48,9 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
         cfg = cfg.replace(inter_strand_contacts=False)
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
-    return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, use_graph=use_graph,
-                      lanes_per_strand=lanes, contact_cells_per_reach=cells, contact_threads=threads,
-                      solve_registers=registers, split_sweep=split)
+    options = SolverOptions(use_graph=use_graph, lanes_per_strand=lanes, contact_cells_per_reach=cells,
+                            contact_threads=threads, solve_registers=registers, split_sweep=split)
+    return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, options=options)
 
 
 def timed_steps(solver: HairSolver, steps: int, from_step: int = 0) -> tuple[float, int, int]:
@@ -93,17 +93,18 @@ def main() -> None:
                         help="CUDA threads per strand to compare (default: the solver's choice)")
     parser.add_argument("--solve-registers", type=int, nargs="+", default=[0],
                         help="caps on the strand solve's CUDA registers per thread to compare (0: the compiler's "
-                             "choice; HairSolver.solve_registers)")
+                             "choice; SolverOptions.solve_registers)")
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
     parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
                         help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
     parser.add_argument("--contact-cells", type=int, nargs="+", default=[None],
-                        help="contact grid cells per contact distance to compare (HairSolver.contact_cells_per_reach; "
-                             "default: the solver's choice)")
+                        help="contact grid cells per contact distance to compare "
+                             "(SolverOptions.contact_cells_per_reach; default: the solver's choice)")
     parser.add_argument("--contact-threads", type=int, nargs="+", default=[None],
-                        help="threads per particle in the contact pass to compare (HairSolver.contact_threads)")
+                        help="threads per particle in the contact pass to compare (SolverOptions.contact_threads)")
     parser.add_argument("--split-sweep", nargs="+", choices=("on", "off"), default=["off"],
-                        help="HairSolver.split_sweep: the follow-the-leader sweep in its own kernel (both: compare)")
+                        help="SolverOptions.split_sweep: the follow-the-leader sweep in its own kernel "
+                             "(both: compare)")
     parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
                         help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
                              "the preset's)")

@@ -18,7 +18,7 @@ def head_penetration(head: HeadModel, positions: np.ndarray, pinned: int = 2) ->
     """Deepest strand vertex below the head surface, m (0 if none), skipping the `pinned` scalp vertices.
     positions [..., N, 3] in the head frame."""
     free = np.asarray(positions)[..., pinned:, :].reshape(-1, 3)
-    near = free[head.sdf_lower_bound(free) < 0.0]  # only these can be inside: the same value, ~6x faster
+    near = free[head.sdf_lower_bound(free) < 0.0]  # only these can be inside (a cheap bound on the distance)
     return float(max(0.0, -head.sdf(near).min())) if len(near) else 0.0
 
 

@@ -29,34 +29,38 @@ class SimConfig:
     gravity: tuple[float, float, float] = (0.0, 0.0, -5.0)
     """World-frame gravity, m/s^2 (the paper uses -5, not -9.81)."""
     damping: float = 0.99
-    """Velocity kept per substep (1.0 = undamped)."""
+    """Fraction of its velocity a particle keeps per substep (1.0 = undamped)."""
     particle_radius: float = 0.005
     """Collision radius of a strand particle, m (the paper's particle size 0.01 read as a diameter)."""
     linear_density: float = 1.0
-    """Mass per metre of strand in the solver (the paper's 1.0): a particle's mass is this times its share of
-    rest length. Collisions are kinematic, so it only weighs compliance against inertia."""
+    """Mass per metre of strand in the solver, kg/m (the paper's 1.0): a particle's mass is this times its
+    share of rest length. Collisions are kinematic, so it only weighs compliance against inertia."""
     force_linear_density: float = 3.0e-3
     """Mass per metre of one simulated strand used to report hair-on-tool forces, kg/m (ours: a simulated
-    strand stands for ~50 real hairs of ~6e-5 kg/m)."""
+    strand stands for about 50 real hairs)."""
     stretch_iterations: int = 20
+    """Gauss-Seidel iterations of the neighbour distance constraints per substep."""
     bending_iterations: int = 20
+    """Gauss-Seidel iterations of the bending (consecutive-triplet angle) constraints per substep."""
     twist_iterations: int = 20
+    """Gauss-Seidel iterations of the twist (skip-connected angle) constraints per substep."""
     stretch_compliance: float = 0.0
-    """XPBD compliance (inverse stiffness) of the neighbour distance constraints; 0 = inextensible (the paper's;
-    each substep ends with the follow-the-leader sweep). Above 0 the sweep is off, and the iterations alone do
-    not hold the lengths where bending and twist constraints pull together: on the cpu-small demo stroke
-    1e-9 / 1e-5 left segments 27 % / 6 % stretched once the comb met the hair, and 1e-7 diverged."""
+    """XPBD compliance (inverse stiffness, m/N) of the neighbour distance constraints; 0 = inextensible (the
+    paper's; each substep ends with the follow-the-leader sweep). Above 0 the sweep is off, and the iterations
+    alone do not hold the lengths where bending and twist constraints pull against them (strands stretch
+    once the comb meets the hair)."""
     bending_compliance: float = 1e-5
-    """XPBD compliance of the consecutive-triplet angle constraints."""
+    """XPBD compliance (inverse stiffness, rad/(N m)) of the consecutive-triplet angle constraints."""
     twist_compliance: float = 1e-5
-    """XPBD compliance of the skip-connected (i-k, i, i+k) angle constraints."""
+    """XPBD compliance (inverse stiffness, rad/(N m)) of the skip-connected (i-k, i, i+k) angle constraints."""
     relaxation: float = 1.0
     """Scale of every constraint correction (1.0 = plain Gauss-Seidel)."""
     clamp_root: bool = True
     """Pin the first segment too, so the root's direction is held by the scalp like a follicle (ours; with
     only the root pinned a strand pivots freely about it and no bending stiffness can hold it up)."""
     twist_gap: int = 15
-    """Default index gap k of the twist constraints; hairstyles carry their own (10..30 in the paper)."""
+    """Default index gap k of the twist constraints, given for the paper's 100-vertex strands; hairstyles carry
+    their own (10..30 in the paper)."""
     head_friction: float = 0.3
     """Coulomb coefficient between hair and head (ours)."""
     tool_friction: float = 0.2
@@ -65,52 +69,45 @@ class SimConfig:
     """Coulomb coefficient between strands (ours)."""
     tool_slip_stretch: float = 0.002
     """Relative segment length error at which a strand the comb holds against its root (or pinches against
-    the scalp) slips past the comb instead of stretching (ours: the real comb has a compliant tip; hair is not torn by it)."""
+    the scalp) slips past the comb instead of stretching (ours: the real comb has a compliant tip; hair is
+    not torn by it)."""
     inter_strand_contacts: bool = True
     """Particle-particle contacts between strands through a grid of particles sorted by cell (sim/contacts.py)."""
     contact_spacing: float = 0.85
     """Largest rest arc between the particles of a strand that take part in inter-strand contacts, in contact
     distances 2 r (ours; `hairbot.sim.contacts.contact_strides`; 0: every particle). Each contact particle
     stands for the vertices around it. Two strands whose contact particles are s apart may meet between them
-    as close as sqrt(1 - s^2 / 2) x 2 r: 0.8 x 2 r at 0.85 (0.97 x 2 r with every 3.7 mm vertex of the paper's
-    long hair). The paper's 1 cm particles on vertices 0.6-4 mm apart overlap 2-16 fold along a strand, and
+    as close as sqrt(1 - s^2 / 2) x 2 r. Particles wider than the vertex spacing overlap along a strand, and
     the contact work grows with the square of the particles in it."""
     tool_radius: float = TOOL_RADIUS_M
+    """Radius of the comb's collision capsule, m."""
     tool_length: float = TOOL_LENGTH_M
+    """Length of the comb capsule's core segment from its tip along its axis, m."""
     gravity_mode: GravityMode = "scheduled"
     """'scheduled': gravity acts on a strand once it was disturbed (the paper's scheduling); 'always'; 'off'."""
     gravity_threshold: float = 0.005
     """Displacement from rest, m, of any particle that marks its strand disturbed (turns its gravity on). The
-    paper gives no value; ours is the paper's particle radius. At 2 mm the nudges a strand gets from its
-    disturbed neighbours turned its gravity on, it sagged from its (non-equilibrium) rest shape and nudged
-    the next ones: in a CPU dataset run (long_straight_middle, 200 strands) 24 of 40 candidate transitions
-    were such head-wide cascades, 11 at 5 mm. At paper scale (2,000 x 100) 5 mm still cascades: by step 150 of
-    the demo stroke 70 % of the strands have gravity, 11 % touched the comb (1 cm: 43 %, 2 cm: 31 %;
-    BENCHMARKS.md)."""
+    paper gives no value; ours is the paper's particle radius. Below it, the nudges a strand gets from its
+    disturbed neighbours turn its gravity on, it sags from its (non-equilibrium) rest shape and nudges the
+    next ones, cascading over the head."""
     rest_speed: float = 0.001
     """Particles of strands without gravity that end a substep slower than this, m/s, stop (ours: the static
-    friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours (at the
-    paper's 1 cm particles each touches ~100) decay only with the damping and ripple on through the contacts
-    over the whole head; 0 turns it off."""
+    friction of real hair). Without it, the tiny pushes a disturbed strand gives its many neighbours decay
+    only with the damping and ripple on through the contacts over the whole head; 0 turns it off."""
     roots_slip_under_comb: bool = True
     """The comb passes over the part of each strand within `tool_radius + 2 * particle_radius` of its clamped
-    root (rest arc; ours), or within half its free length where that is shorter (a strand under 2.8 cm at the
-    paper's sizes keeps its outer half combable). The comb's tip runs a few mm above the scalp (the strokes'
-    `depth`, 5-15 mm), the root vertices sit a few mm above it and the particles are 5 mm wide: no position
-    of those vertices clears the tip, the scalp and the stiff angle constraints at once, and the solve
-    answered that conflict by jumping the whole strand by centimetres in a substep (flinging it at up to
-    96 m/s on the paper preset's demo stroke; BENCHMARKS.md, "Flung strands"). Real root hair slips under and
-    between a comb's teeth (the paper: fine strands slip through gaps between tool and head); the bound that
-    would make the conflict solvable, `tool_radius + particle_radius`, still flung strands at 1.9 m/s, one
-    particle radius more did not (0.85 m/s)."""
+    root (rest arc; ours), or within half its free length where that is shorter (a short strand keeps its
+    outer half combable). The comb's tip runs a few millimetres above the scalp, where the root vertices sit:
+    no position of those vertices clears the tip, the scalp and the stiff angle constraints at once, and the
+    solve answers that conflict by jumping the whole strand in a substep, flinging it. Real root hair slips
+    under and between a comb's teeth (the paper: fine strands slip through gaps between tool and head). The
+    least reach that makes the conflict solvable is `tool_radius + particle_radius`; one more particle radius
+    leaves the solve room."""
     max_speed: float = 1.0
     """Fastest a particle may leave a substep relative to the head, m/s (ours; 0: no bound): a bound on what
-    a conflict the solve cannot resolve turns into velocity. Before `roots_slip_under_comb`, the comb's tip
-    pinching root vertices against the scalp made the solve jump whole strands by centimetres in a substep,
-    flinging one at 96 m/s on the paper preset's demo stroke (300 of its strands) to circle the head for
-    100 steps; the bound alone kept it to 1 m/s. Real hair's air drag and soft bending keep a release slow.
-    1 m/s is 7x the comb's 0.15 m/s speed cap near the head and the speed of a strand falling 10 cm under
-    the paper's gravity."""
+    a conflict the solve cannot resolve turns into velocity, such as a strand pinched between the comb's tip
+    and the scalp. Real hair's air drag and soft bending keep a release slow; the bound sits well above the
+    comb's speed near the head."""
     sleep_at_rest: bool = True
     """A strand whose particles all stopped (see `rest_speed`; never with gravity on) skips the solve until
     something can touch it: the comb within reach, a contact from a moving strand, its gravity turning on or
@@ -121,6 +118,7 @@ class SimConfig:
     """Steps between checks for non-finite positions (each check synchronises with the device)."""
 
     def validate(self) -> "SimConfig":
+        """Check every field's range; raises ConfigError naming the field, what it expects and what it got."""
         def need(ok: bool, field: str, expected: str) -> None:
             if not ok:
                 raise ConfigError(f"SimConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
@@ -158,13 +156,16 @@ class SimConfig:
 
     @property
     def substep_dt(self) -> float:
+        """Duration of one substep, s."""
         return self.dt / self.substeps
 
     @property
     def max_iterations(self) -> int:
+        """The most iterations of any constraint kind per substep."""
         return max(self.stretch_iterations, self.bending_iterations, self.twist_iterations)
 
     def replace(self, **changes) -> "SimConfig":
+        """A copy with `changes` applied, validated."""
         return dataclasses.replace(self, **changes).validate()
 
     @staticmethod
@@ -183,14 +184,15 @@ def paper() -> SimConfig:
 
 
 def cpu_small() -> SimConfig:
-    """Paper physics with fewer iterations and a smaller particle: runs 200 strands x 32 vertices at tens of
-    steps per second on two CPU cores."""
+    """Paper physics with fewer iterations and a smaller particle, sized for `PRESET_SIZES["cpu-small"]` hair on
+    a CPU."""
     return SimConfig(
         stretch_iterations=8, bending_iterations=4, twist_iterations=4, particle_radius=0.002
     ).validate()
 
 
 PRESETS = {"paper": paper, "cpu-small": cpu_small}
+"""Simulator presets by name: functions returning a validated `SimConfig`."""
 
 PRESET_SIZES = {"cpu-small": (200, 32), "paper": (2000, 100)}
 """(strands, vertices per strand) of the hair each simulator preset is sized for."""

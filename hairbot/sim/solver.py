@@ -2,38 +2,38 @@
 
 A world is one head with its hair and one comb. All worlds share the strand count S and vertex count N and
 are stepped by the same launches (batched); rest data is per particle, so worlds may hold different
-hairstyles. Positions are simulated in the world frame; roots follow each world's head pose
-(`set_head_pose`), and the comb follows `set_tool`, interpolated across the substeps of a step.
-On CUDA the whole step is captured once in a CUDA graph and replayed (where Warp's memory pool is on: the default).
+hairstyles. Roots follow each world's head pose (`set_head_pose`), and the comb follows `set_tool`,
+interpolated across the substeps of a step. On CUDA the whole step is captured once in a CUDA graph and
+replayed (where Warp's memory pool is on: the default; `SolverOptions.use_graph`).
 
 Internally each world is simulated in its *solver frame*: the world frame re-centred on that world's initial
-head pose. Positions stay near the origin, where float32 resolves ~1e-8 m; in world coordinates half a metre
-from the origin the rounding of every constraint projection made resting hair creep by ~0.1 mm/s. Inputs and
-outputs are converted at the boundary (`set_tool`, `set_head_pose`, `positions`, `tool_force`).
+head pose, so positions stay near the origin, where float32 resolves them finely: far from the origin the
+rounding of every constraint projection makes resting hair creep. Inputs and outputs are converted at the
+boundary (`set_tool`, `set_head_pose`, `positions`, `tool_force`). Positions in m, velocities in m/s.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from hairbot.errors import ConfigError, HairbotError, SimulationDiverged
+from hairbot.errors import ConfigError, SimulationDiverged
 from hairbot.head import HeadModel, default_head
 from hairbot.sim import contacts, kernels
 from hairbot.sim.config import SimConfig
+from hairbot.sim.frames import matrix, pose7
+from hairbot.sim.inputs import HairInputError, check_poses, check_positions, scaled_twist_gap, world_gaps
+from hairbot.sim.options import SolverOptions, with_legacy_keywords
+from hairbot.sim.rest_data import distance_grid_bounds, root_hair, strand_angles
+
+__all__ = ["DIVERGENCE_LIMIT_M", "HairInputError", "HairSolver", "SolverOptions", "SolverState", "scaled_twist_gap",
+           "strand_angles"]
 
 DIVERGENCE_LIMIT_M = 5.0
-"""A particle farther than this from its head counts as diverged."""
-PAPER_VERTICES = 100
-"""The paper's vertices per strand, the unit of its twist gaps (10..30)."""
-
-
-class HairInputError(HairbotError, ValueError):
-    """Strand positions, poses or gaps given to the solver are malformed."""
+"""A particle farther than this from its head, m, counts as diverged."""
 
 
 @dataclass(frozen=True)
@@ -49,79 +49,16 @@ class SolverState:
     steps: int
 
 
-def scaled_twist_gap(gap: int, num_vertices: int) -> int:
-    """A twist gap given for the paper's 100-vertex strands, as an index gap on `num_vertices` vertices."""
-    return max(2, int(round(gap * (num_vertices - 1) / (PAPER_VERTICES - 1))))
-
-
-def strand_angles(positions: np.ndarray, gap: int) -> np.ndarray:
-    """Angle at vertex i between (i - gap) and (i + gap), rad; pi where undefined. [..., N, 3] -> [..., N]."""
-    n = positions.shape[-2]
-    out = np.full(positions.shape[:-1], np.pi, dtype=np.float64)
-    if n <= 2 * gap:
-        return out
-    p = positions.astype(np.float64)
-    u = p[..., : n - 2 * gap, :] - p[..., gap : n - gap, :]
-    v = p[..., 2 * gap :, :] - p[..., gap : n - gap, :]
-    cross = np.linalg.norm(np.cross(u, v), axis=-1)
-    dot = np.einsum("...i,...i->...", u, v)
-    out[..., gap : n - gap] = np.arctan2(cross, dot)
-    return out
-
-
-def _pose7(T: np.ndarray) -> np.ndarray:
-    """4x4 homogeneous transforms [W, 4, 4] -> Warp transforms [W, 7] (position, quaternion xyzw)."""
-    R = T[:, :3, :3]
-    q = np.empty((len(T), 4))
-    for n, r in enumerate(R):  # Shepperd: divide by the largest component, robust at 180 degrees
-        tr = np.trace(r)
-        k = int(np.argmax([tr, r[0, 0], r[1, 1], r[2, 2]]))
-        if k == 0:
-            s = 2.0 * np.sqrt(1.0 + tr)
-            q[n] = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4]
-        elif k == 1:
-            s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-            q[n] = [s / 4, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
-        elif k == 2:
-            s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-            q[n] = [(r[0, 1] + r[1, 0]) / s, s / 4, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
-        else:
-            s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-            q[n] = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4, (r[1, 0] - r[0, 1]) / s]
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return np.concatenate([T[:, :3, 3], q], axis=1)
-
-
-def _matrix(pose7: np.ndarray) -> np.ndarray:
-    """Warp transforms [W, 7] -> 4x4 homogeneous transforms [W, 4, 4]."""
-    x, y, z, w = pose7[:, 3], pose7[:, 4], pose7[:, 5], pose7[:, 6]
-    T = np.tile(np.eye(4), (len(pose7), 1, 1))
-    T[:, 0, :3] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], 1)
-    T[:, 1, :3] = np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], 1)
-    T[:, 2, :3] = np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], 1)
-    T[:, :3, 3] = pose7[:, :3]
-    return T
-
-
 class HairSolver:
     """XPBD strand solver for B worlds.
 
     rest_positions: [S, N, 3] or [B, S, N, 3] m in the head frame, root first (the rest shape: rest lengths,
-    rest angles and root anchors come from it). twist_gap: one int or one per world, given for the paper's
-    100-vertex strands and scaled to N (see `scaled_twist_gap`); None takes `config.twist_gap`.
-    lanes_per_strand: CUDA threads that solve one strand (default 32, one warp).
-    solve_registers: cap on the CUDA registers per thread of the strand solve (None: the compiler's choice;
-    see `kernels.solve_strands`); no effect on the CPU.
-    contact_cells_per_reach: n, the inter-strand contact grid's cells per contact distance (2 r / n wide;
-    see `hairbot.sim.contacts`): finer cells hold fewer candidates beyond reach but cost more lookups. None
-    picks by the density of the first world's rest shape and, on CUDA, the batch (`contacts.cells_per_reach`).
-    split_sweep: run the strands' follow-the-leader sweep and velocity update in kernels of their own (a thread
-    per strand, a thread per particle) instead of at the end of the strand solve, where the serial sweep runs
-    on one of the block's lanes (experimental, `kernels.solve_strands`: on an H200 3 % faster at B = 32 and 12 %
-    slower at B = 1 while the comb first loads the hair; with the hair moving +4 % at B = 32, -1 % at B = 8,
-    -20 % at B = 1; BENCHMARKS.md). The same bits on the CPU.
-    contact_threads: threads per querying particle in the inter-strand contact pass (default on CUDA: one per
-    row of cells; one on the CPU).
+    rest angles and root anchors come from it). config: the physics (None: the "cpu-small" preset).
+    twist_gap: one int or one per world, given for the paper's 100-vertex strands and scaled to N (see
+    `scaled_twist_gap`); None takes `config.twist_gap`. head: the head model (None: `default_head()`).
+    device: a Warp device ("cpu", "cuda:0"; None: Warp's default). T_world_head: [4, 4] or [B, 4, 4], the
+    heads' initial poses (None: identity). options: how the kernels run (`SolverOptions`); its fields are
+    also accepted as keyword arguments (deprecated).
     """
 
     def __init__(
@@ -133,20 +70,17 @@ class HairSolver:
         head: HeadModel | None = None,
         device: str | None = None,
         T_world_head: np.ndarray | None = None,
-        use_graph: bool | None = None,
-        lanes_per_strand: int | None = None,
-        solve_registers: int | None = None,
-        contact_cells_per_reach: int | None = None,
-        contact_threads: int | None = None,
-        split_sweep: bool = False,
+        options: SolverOptions | None = None,
+        **legacy_options,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
-        rest = _check_positions(rest_positions)
+        self.options = opts = with_legacy_keywords(options, legacy_options)
+        rest = check_positions(rest_positions)
         self.num_worlds, self.num_strands, self.num_vertices = rest.shape[:3]
         W, S, N = self.num_worlds, self.num_strands, self.num_vertices
         self.head = head or default_head()
         self.device = wp.get_device(device)
-        gaps = _world_gaps(twist_gap if twist_gap is not None else self.config.twist_gap, W, N)
+        gaps = world_gaps(twist_gap if twist_gap is not None else self.config.twist_gap, W, N)
         self.twist_gaps = gaps
         self.steps = 0
 
@@ -163,11 +97,11 @@ class HairSolver:
         rest_twist = np.stack([strand_angles(rest[w], gaps[w]) for w in range(W)])
 
         T = np.broadcast_to(np.eye(4) if T_world_head is None else np.asarray(T_world_head, float), (W, 4, 4))
-        _check_poses(T, W)
+        check_poses(T, W)
         self.T_world_solver = T.copy()  # [W, 4, 4]: each world's initial head pose
         self._R_ws = T[:, :3, :3].copy()
         self._t_ws = T[:, :3, 3].copy()
-        pose7 = _pose7(np.tile(np.eye(4), (W, 1, 1)))  # the head starts at the solver frame's origin
+        origin = pose7(np.tile(np.eye(4), (W, 1, 1)))  # the head starts at the solver frame's origin
 
         dev = self.device
         P = W * S * N
@@ -193,8 +127,8 @@ class HairSolver:
         self.resting = wp.zeros(W * S, dtype=int, device=dev)
         self.awake = wp.zeros(W * S, dtype=int, device=dev)
 
-        self.head_pose0 = wp.array(pose7.astype(np.float32), dtype=wp.transform, device=dev)
-        self.head_pose1 = wp.array(pose7.astype(np.float32), dtype=wp.transform, device=dev)
+        self.head_pose0 = wp.array(origin.astype(np.float32), dtype=wp.transform, device=dev)
+        self.head_pose1 = wp.array(origin.astype(np.float32), dtype=wp.transform, device=dev)
         far = np.tile(np.array([0.0, 0.0, 100.0], np.float32), (W, 1))
         up = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (W, 1))
         self.tool_tip0, self.tool_tip1 = vec3(far), vec3(far)
@@ -207,7 +141,7 @@ class HairSolver:
         self.diverged = wp.zeros(W, dtype=int, device=dev)
         self.gravity = vec3(np.einsum("wji,j->wi", self._R_ws, np.asarray(cfg.gravity, float)))
         self._solver_from_world = wp.array(
-            _pose7(np.linalg.inv(self.T_world_solver)).astype(np.float32), dtype=wp.transform, device=dev
+            pose7(np.linalg.inv(self.T_world_solver)).astype(np.float32), dtype=wp.transform, device=dev
         )
 
         self.contacts = kernels.ContactRecord()
@@ -226,14 +160,14 @@ class HairSolver:
         self.head_collider.origin = wp.vec3(*self.head.origin)
         self.head_collider.inv_voxel = 1.0 / self.head.voxel
         # Contact distance to the head: the particle radius, but never more than the vertex's clearance in
-        # the rest shape. Vertices near the roots sit closer to the scalp than a (paper-sized, 5 mm) radius;
-        # pushing them out at the first step would stretch the short root segments many times over (or
-        # "inflate" the style). Hair may not get closer to the head than it started, or than r.
+        # the rest shape. Vertices near the roots sit closer to the scalp than a radius; pushing them out at
+        # the first step would stretch the short root segments many times over (or "inflate" the style).
+        # Hair may not get closer to the head than it started, or than r.
         clearance = self.head.sdf(rest.reshape(-1, 3))
         margin = np.clip(clearance, 0.0, cfg.particle_radius).astype(np.float32)
         self.head_collider.margin = scalar(margin)
         self.head_collider.slack = wp.zeros(P, dtype=float, device=dev)
-        self.head_collider.lipschitz, self.head_collider.boundary_clearance = _distance_grid_bounds(
+        self.head_collider.lipschitz, self.head_collider.boundary_clearance = distance_grid_bounds(
             self.head.sdf_grid, self.head.voxel)
         self.head_collider.friction = cfg.head_friction
         self.tool_collider = kernels.ToolCollider()
@@ -241,45 +175,38 @@ class HairSolver:
         self.tool_collider.length = cfg.tool_length
         self.tool_collider.friction = cfg.tool_friction
         self.tool_collider.slack = wp.zeros(P, dtype=float, device=dev)
-        self.comb_passes_over = _root_hair(rest, cfg)
+        self.comb_passes_over = root_hair(rest, cfg)
         self.tool_collider.touches = scalar((~self.comb_passes_over).reshape(-1).astype(np.int32), dtype=int)
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
             strides = contacts.contact_strides(rest, cfg.particle_radius, cfg.contact_spacing)
             members = contacts.strided_members(strides[:S], N)  # the first world's
-            cells = contact_cells_per_reach or contacts.cells_per_reach(
+            cells = opts.contact_cells_per_reach or contacts.cells_per_reach(
                 rest.reshape(-1, 3)[members], cfg.particle_radius, int(contacts.members_per_strand(strides, N).sum()),
                 self.device.is_cuda)
             self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells, strides)
 
-        # Threads per strand in the constraint solve: one warp on CUDA (paper scale on an H100: 130 steps/s
-        # against 117 with 64 lanes and 111 with 128, one per vertex); one on the CPU, whose blocks are one
-        # thread.
-        self.lanes_per_strand = 1
-        if self.device.is_cuda:
-            self.lanes_per_strand = lanes_per_strand or 32
-            if not 1 <= self.lanes_per_strand <= 1024:
-                raise ConfigError(f"lanes_per_strand must be in 1..1024, got {self.lanes_per_strand}")
-        if solve_registers is not None and not 32 <= solve_registers <= 255:
-            raise ConfigError(f"solve_registers must be None or in 32..255, got {solve_registers}")
-        self.solve_registers = solve_registers if self.device.is_cuda else None
-        self.split_sweep = split_sweep
+        # Threads per strand in the constraint solve: one warp on CUDA by default; one on the CPU, whose
+        # blocks are one thread.
+        self.lanes_per_strand = (opts.lanes_per_strand or 32) if self.device.is_cuda else 1
+        self.solve_registers = opts.solve_registers if self.device.is_cuda else None
+        self.split_sweep = opts.split_sweep
         self._strand_rows = [a.reshape((W * S, N)) for a in (self.x, self.x_start, self.inv_mass, self.rest_length)]
         """[strands, N] views of the state the split sweep walks strand by strand (`kernels.sweep_strands`)."""
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
-        self.contact_threads = contact_threads or (rows if self.device.is_cuda else 1)
+        self.contact_threads = opts.contact_threads or (rows if self.device.is_cuda else 1)
         if not 1 <= self.contact_threads <= rows:
-            raise ConfigError(f"contact_threads must be in 1..{rows} (the rows of contact cells around a particle), "
-                              f"got {self.contact_threads}")
+            raise ConfigError(f"SolverOptions.contact_threads: expected 1..{rows} (the rows of contact cells around "
+                              f"a particle), got {self.contact_threads}")
         self._strand_params = _strand_solve_params(cfg)
         # The captured step allocates stream-ordered temporaries (the contact grid's sort and scan): a CUDA
         # graph can hold those only with Warp's memory pool, on by default where the driver has one.
         pooled = self.device.is_cuda and wp.is_mempool_enabled(self.device)
-        if use_graph and self.device.is_cuda and not pooled:
-            raise ConfigError(f"use_graph: capturing the step needs Warp's memory pool on {self.device} "
+        if opts.use_graph and self.device.is_cuda and not pooled:
+            raise ConfigError(f"SolverOptions.use_graph: capturing the step needs Warp's memory pool on {self.device} "
                               "(wp.set_mempool_enabled(device, True)), which is off; pass use_graph=False")
-        self._use_graph = pooled and use_graph is not False
+        self._use_graph = pooled and opts.use_graph is not False
         self._graph = None
 
     # ------------------------------------------------------------------------------------------ inputs
@@ -322,9 +249,9 @@ class HairSolver:
     def set_head_pose(self, T_world_head: np.ndarray) -> None:
         """Head pose at the END of the next step: [B, 4, 4] or [4, 4]. Roots move with it."""
         T = np.broadcast_to(np.asarray(T_world_head, dtype=np.float64), (self.num_worlds, 4, 4))
-        _check_poses(T, self.num_worlds)
+        check_poses(T, self.num_worlds)
         T_solver_head = np.linalg.inv(self.T_world_solver) @ T
-        self.head_pose1.assign(_pose7(T_solver_head).astype(np.float32))
+        self.head_pose1.assign(pose7(T_solver_head).astype(np.float32))
 
     def set_paused(self, paused: bool | np.ndarray) -> None:
         """Pause worlds ([B] bool, or one bool for all): a paused world's time stands still while the others
@@ -429,11 +356,11 @@ class HairSolver:
     # ------------------------------------------------------------------------------------------ outputs
     def positions(self, frame: str = "head", worlds: Sequence[int] | None = None) -> np.ndarray:
         """[B, S, N, 3] m, in each world's head frame ("head") or the world frame ("world"); `worlds` (indices)
-        copies and transforms only those, [len(worlds), S, N, 3] (at paper scale a world is 2.4 MB)."""
+        copies and transforms only those, [len(worlds), S, N, 3]."""
         if frame == "world":
             T = self.T_world_solver
         elif frame == "head":
-            T = np.linalg.inv(_matrix(self.head_pose1.numpy().astype(np.float64)))  # T_head_solver
+            T = np.linalg.inv(matrix(self.head_pose1.numpy().astype(np.float64)))  # T_head_solver
         else:
             raise ConfigError(f"frame must be 'head' or 'world', got {frame!r}")
         shape = (self.num_strands, self.num_vertices, 3)
@@ -453,7 +380,7 @@ class HairSolver:
 
     def T_world_head(self) -> np.ndarray:
         """[B, 4, 4] current head poses (world frame)."""
-        return self.T_world_solver @ _matrix(self.head_pose1.numpy().astype(np.float64))
+        return self.T_world_solver @ matrix(self.head_pose1.numpy().astype(np.float64))
 
     def tool_force(self) -> np.ndarray:
         """[B, 3] N, mean force of the hair on the comb over the last step (world frame)."""
@@ -470,6 +397,7 @@ class HairSolver:
         return self.rest_head.numpy().reshape(self.num_worlds, self.num_strands, self.num_vertices, 3)
 
     def get_state(self) -> SolverState:
+        """A copy of the dynamic state of every world (see `set_state`)."""
         tool = np.concatenate(
             [self.tool_tip1.numpy(), self.tool_axis1.numpy(), self.tool_active.numpy()[:, None]], axis=1
         )
@@ -485,6 +413,7 @@ class HairSolver:
         )
 
     def set_state(self, state: SolverState) -> None:
+        """Rewind every world to `state` (from `get_state` of a solver of the same shape)."""
         shape = (self.num_worlds, self.num_strands, self.num_vertices, 3)
         if state.positions.shape != shape:
             raise HairInputError(f"state positions shape {state.positions.shape} != solver shape {shape}")
@@ -505,7 +434,6 @@ class HairSolver:
         self.steps = state.steps
 
 
-# ------------------------------------------------------------------------------------------- validation
 def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     """The per-strand constraint solve's constants (built once: the config does not change)."""
     h = cfg.substep_dt
@@ -526,70 +454,3 @@ def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     params.max_speed = cfg.max_speed
     params.sleep_at_rest = int(cfg.sleep_at_rest)
     return params
-
-
-def _root_hair(rest: np.ndarray, cfg: SimConfig) -> np.ndarray:
-    """[W, S, N] bool: the free vertices the comb passes over (`SimConfig.roots_slip_under_comb`): rest arc
-    from the last pinned vertex under tool_radius + 2 particle radii, and under half the strand's free length,
-    so that the comb still combs the outer half of a strand shorter than twice that reach."""
-    seg = np.linalg.norm(np.diff(rest, axis=-2), axis=-1)
-    pinned = cfg.pinned_vertices
-    arc = np.zeros(rest.shape[:-1])
-    arc[..., pinned:] = np.cumsum(seg[..., pinned - 1:], axis=-1)
-    reach = np.minimum(cfg.tool_radius + 2.0 * cfg.particle_radius, 0.5 * arc[..., -1:])
-    root = arc < reach
-    root[..., :pinned] = False
-    return root & cfg.roots_slip_under_comb
-
-
-def _check_positions(rest_positions: np.ndarray) -> np.ndarray:
-    rest = np.asarray(rest_positions, dtype=np.float64)
-    if rest.ndim == 3:
-        rest = rest[None]
-    if rest.ndim != 4 or rest.shape[-1] != 3:
-        raise HairInputError(f"rest positions must be [S, N, 3] or [B, S, N, 3], got shape {rest.shape}")
-    if rest.shape[1] < 1 or rest.shape[2] < 3:
-        raise HairInputError(f"need >= 1 strand of >= 3 vertices, got shape {rest.shape}")
-    bad = ~np.isfinite(rest).all(axis=(-1, -2))
-    if bad.any():
-        w, s = np.argwhere(bad)[0]
-        what = "root" if not np.isfinite(rest[w, s, 0]).all() else "vertex"
-        raise HairInputError(f"world {w} strand {s} has a non-finite {what} position")
-    seg = np.linalg.norm(np.diff(rest, axis=2), axis=-1)
-    if (seg < 1e-6).any():
-        w, s, i = np.argwhere(seg < 1e-6)[0]
-        raise HairInputError(
-            f"world {w} strand {s} segment {i} has zero length ({seg[w, s, i]:.2e} m); resample the strands"
-        )
-    return rest
-
-
-def _check_poses(T: np.ndarray, worlds: int) -> np.ndarray:
-    if T.shape != (worlds, 4, 4):
-        raise HairInputError(f"head poses must be [{worlds}, 4, 4], got {T.shape}")
-    if not np.isfinite(T).all():
-        raise HairInputError("head pose holds non-finite values")
-    R = T[:, :3, :3]
-    if np.abs(np.einsum("wji,wjk->wik", R, R) - np.eye(3)).max() > 1e-5:
-        raise HairInputError("head pose rotation is not orthonormal")
-    return _pose7(T)
-
-
-def _world_gaps(gap: int | Sequence[int], worlds: int, num_vertices: int) -> list[int]:
-    gaps = [int(gap)] * worlds if np.isscalar(gap) else [int(g) for g in gap]
-    if len(gaps) != worlds:
-        raise HairInputError(f"expected one twist gap or {worlds} (one per world), got {len(gaps)}")
-    if min(gaps) < 2:
-        raise HairInputError(f"twist gaps must be >= 2, got {gaps}")
-    return [scaled_twist_gap(g, num_vertices) for g in gaps]
-
-
-def _distance_grid_bounds(grid: np.ndarray, voxel: float) -> tuple[float, float]:
-    """(Lipschitz bound, boundary clearance) of a trilinearly sampled distance grid: each gradient component
-    of the interpolant is a weighted mean of neighbour differences over the voxel, so its norm is at most
-    sqrt(3) times the steepest such step (1 for an exact distance field); any point outside the grid is at
-    least as far from the surface as the least value on the grid's boundary."""
-    steepest = max(float(np.abs(np.diff(grid, axis=a)).max()) for a in range(3)) / voxel
-    boundary = min(float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0],
-                                                     grid[:, :, -1]))
-    return math.sqrt(3.0) * max(steepest, 1.0), boundary
