@@ -102,3 +102,25 @@ def test_a_strand_flicked_faster_than_max_speed_is_slowed_to_it_and_keeps_turnin
     tip = tip_velocity_after_a_flick(1.0)
     assert 0.5 < np.linalg.norm(tip) <= 1.0 + 1e-5, tip
     assert tip[2] < -0.5, f"still turning downwards, {tip}"
+
+
+def test_speed_capped_count_names_the_particles_the_cap_slowed():
+    """One substep: exactly the particles of the flicked strand whose uncapped speed exceeds the cap are counted;
+    none without a cap, none after a reset."""
+    rest = horizontal_strand(20, 0.12)
+    counts = {}
+    for cap in (0.0, 1.0):
+        cfg = free_config(gravity_mode="off", max_speed=cap, damping=1.0, substeps=1)
+        solver = HairSolver(rest, cfg, device="cpu")
+        velocities = np.zeros_like(rest)[None]
+        velocities[0, 0, :, 2] = -10.0 * (rest[0, :, 0] - rest[0, 0, 0]) / 0.12
+        solver.set_state(dataclasses.replace(solver.get_state(), velocities=velocities))
+        solver.step()
+        counts[cap] = int(solver.speed_capped_count()[0])
+        if cap == 0.0:
+            uncapped = np.linalg.norm(solver.get_state().velocities[0, 0], axis=-1)
+        else:
+            solver.reset_speed_capped()
+            assert solver.speed_capped_count().tolist() == [0]
+    assert counts[0.0] == 0
+    assert counts[1.0] == int((uncapped > 1.0).sum()) > 5, (counts, uncapped)

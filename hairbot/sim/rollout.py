@@ -24,6 +24,7 @@ class RolloutReport:
     max_tool_penetration_m: float = 0.0
     max_root_drift_m: float = 0.0
     max_speed_m_s: float = 0.0  # fastest particle (solver frame: relative to a head that stays put)
+    speed_capped_particles: int = 0  # particles SimConfig.max_speed slowed at least once (most of any world)
     max_tool_force_n: float = 0.0
     tool_force_n: list[float] = field(default_factory=list)
 
@@ -55,6 +56,7 @@ def run_stroke(
     report = RolloutReport()
     rest = solver.rest_positions()
     cfg = solver.config
+    solver.reset_speed_capped()
     pinned = cfg.pinned_vertices
     tip, axis, active = tool_pose_at(stroke, 0.0)
     solver.set_tool(tip, axis, active=active, teleport=True)
@@ -83,5 +85,6 @@ def run_stroke(
         if on_step is not None:
             on_step(step, solver)
     report.steps = steps
+    report.speed_capped_particles = int(solver.speed_capped_count().max())
     report.wall_s = time.perf_counter() - start
     return report

@@ -138,6 +138,7 @@ class HairSolver:
         self.tool_active = wp.zeros(W, dtype=int, device=dev)
         self._tool_active_host = np.zeros(W, dtype=np.int32)  # mirror: no device read-back per step
         self.tool_impulse = wp.zeros(W, dtype=wp.vec3, device=dev)
+        self.speed_capped = wp.zeros(W * S * N, dtype=int, device=dev)  # [P] 1: slowed by max_speed
         self.diverged = wp.zeros(W, dtype=int, device=dev)
         self.gravity = vec3(np.einsum("wji,j->wi", self._R_ws, np.asarray(cfg.gravity, float)))
         self._solver_from_world = wp.array(
@@ -321,7 +322,7 @@ class HairSolver:
                       inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
                               self.rest_twist, self.twist_gap, self.gravity_on, self.paused, self.head_collider,
                               self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
-                              self._strand_params, self.resting, self.awake, S, lanes])
+                              self.speed_capped, self._strand_params, self.resting, self.awake, S, lanes])
             if self.split_sweep:
                 self._sweep_and_finish(G, N)
         if cfg.gravity_mode == "scheduled":
@@ -340,7 +341,7 @@ class HairSolver:
                               self.contacts, self._strand_params, self.paused, self.awake, S])
         wp.launch(kernels.finish_strands, dim=G * N, device=dev,
                   inputs=[self.x, self.x_start, self.v, self.inv_mass, self.contacts, self.tool_impulse,
-                          self.gravity_on, self.poses, self._strand_params, self.paused, self.awake, self.resting,
+                          self.speed_capped, self.gravity_on, self.poses, self._strand_params, self.paused, self.awake, self.resting,
                           N, S])
 
     def check_finite(self) -> None:
@@ -387,6 +388,16 @@ class HairSolver:
         cfg = self.config
         f_solver = -self.tool_impulse.numpy().astype(np.float64) / (cfg.substep_dt * cfg.dt)
         return np.einsum("wij,wj->wi", self._R_ws, f_solver)
+
+    def speed_capped_count(self) -> np.ndarray:
+        """[B] int: particles of each world that `SimConfig.max_speed` slowed at least once since the solver was
+        made or `reset_speed_capped` was called."""
+        flags = self.speed_capped.numpy().reshape(self.num_worlds, -1)
+        return flags.sum(axis=1).astype(np.int64)
+
+    def reset_speed_capped(self) -> None:
+        """Start counting `speed_capped_count` afresh."""
+        self.speed_capped.zero_()
 
     def gravity_flags(self) -> np.ndarray:
         """[B, S] bool: strands whose gravity is on."""

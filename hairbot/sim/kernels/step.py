@@ -144,6 +144,7 @@ def update_velocity(
     inv_mass: wp.array(dtype=float),
     rec: ContactRecord,
     tool_impulse: wp.array(dtype=wp.vec3),
+    speed_capped: wp.array(dtype=int),
     i: int,
     p: int,
     w: int,
@@ -157,7 +158,7 @@ def update_velocity(
     """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
     loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
     Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops; faster than
-    max_speed relative to the head (> 0), it is slowed to that speed.
+    max_speed relative to the head (> 0), it is slowed to that speed and flagged in `speed_capped[p]`.
 
     The comb's load: for particles last touching it, the mass times the net correction along the contact
     normal (final position minus the unconstrained prediction, still in v), summed per world.
@@ -186,6 +187,7 @@ def update_velocity(
         relative = wp.length(vel - head_vel)
         if relative > max_speed:
             vel = head_vel + (vel - head_vel) * (max_speed / relative)
+            speed_capped[p] = 1
     v[p] = vel
 
 

@@ -199,6 +199,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         poses: SubstepPoses,
         rec: ContactRecord,
         tool_impulse: wp.array(dtype=wp.vec3),
+        speed_capped: wp.array(dtype=int),
         params: StrandSolveParams,
         resting: wp.array(dtype=int),
         awake: wp.array(dtype=int),
@@ -305,7 +306,7 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
             strand_barrier()
         rest_speed = strand_rest_speed(params, gravity_on[g])
         for i in range(lane, N, lanes):
-            update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, i, base + i, w, params.dt,
+            update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, speed_capped, i, base + i, w, params.dt,
                             params.mass_scale, rest_speed, params.max_speed, pose, pose_prev)
             if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
                 resting[g] = 0
@@ -358,6 +359,7 @@ def finish_strands(
     inv_mass: wp.array(dtype=float),
     rec: ContactRecord,
     tool_impulse: wp.array(dtype=wp.vec3),
+    speed_capped: wp.array(dtype=int),
     gravity_on: wp.array(dtype=int),
     poses: SubstepPoses,
     params: StrandSolveParams,
@@ -374,7 +376,7 @@ def finish_strands(
     w = g // strands_per_world
     if paused[w] != 0 or awake[g] == 0:
         return
-    update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, p, p, w, params.dt, params.mass_scale,
+    update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, speed_capped, p, p, w, params.dt, params.mass_scale,
                     strand_rest_speed(params, gravity_on[g]), params.max_speed, poses.head[w], poses.head_prev[w])
     if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
         resting[g] = 0
