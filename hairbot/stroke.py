@@ -63,6 +63,8 @@ class Stroke:
     def from_tips(cls, tips: np.ndarray, axes: np.ndarray, speed_m_s: float = DEFAULT_SPEED_M_S) -> "Stroke":
         """A stroke timed by a constant tip speed along its path."""
         tips = np.asarray(tips, dtype=np.float64)
+        if tips.ndim != 2 or tips.shape[1] != 3 or len(tips) < 2:
+            raise StrokeError(f"stroke tips must be [T>=2, 3], got shape {tips.shape}")
         length = float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
         return cls(tips=tips, axes=axes, duration_s=max(length / speed_m_s, 1e-3))
 
@@ -104,6 +106,10 @@ class Stroke:
             raise StrokeError(f"{source}: expected an object with 'poses'")
         if data.get("frame", "head") != "head":
             raise StrokeError(f"{source}: frame must be 'head', got {data.get('frame')!r}")
+        poses = data["poses"]
+        if not isinstance(poses, list) or len(poses) < 2:
+            count = f"{len(poses)} poses" if isinstance(poses, list) else f"a {type(poses).__name__}"
+            raise StrokeError(f"{source}: 'poses' must be a list of at least 2 poses, got {count}")
         try:
             tips = np.array([p["tip"] for p in data["poses"]], dtype=np.float64)
             axes = np.array([p["axis"] for p in data["poses"]], dtype=np.float64)
@@ -118,7 +124,7 @@ class Stroke:
     def load(cls, path: str | Path) -> "Stroke":
         try:
             data = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise StrokeError(f"{path}: cannot read stroke file ({exc})") from None
         return cls.from_json(data, source=str(path))
 
