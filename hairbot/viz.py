@@ -238,9 +238,11 @@ def render_comparison(
     scale: int = 4,
     head: bool = True,
     titles: tuple[str, str] = ("A", "B"),
+    legend: bool = True,
 ) -> np.ndarray:
     """Two states side by side and their difference, one row per view: voxels only in A red, only in B blue,
-    in both coloured by the angle between their orientations (grey at 0 deg -> yellow at 90). -> uint8 RGB."""
+    in both coloured by the angle between their orientations (grey at 0 deg -> yellow at 90); with `legend`, a
+    key to those colours under the rows. -> uint8 RGB."""
     a, b = _unbatched(a), _unbatched(b)
     if a.grid != b.grid:
         raise ConfigError(f"render_comparison: states on different grids: {a.grid} and {b.grid}")
@@ -263,4 +265,42 @@ def render_comparison(
             (_state_view(b, view, head), f"{titles[1]} {name}", ()),
             (diff, f"diff {name}", ()),
         ])
-    return _figure(rows, scale)
+    figure = _figure(rows, scale)
+    if not legend:
+        return figure
+    return np.concatenate([figure, difference_legend(figure.shape[1], titles)], axis=0)
+
+
+LEGEND_BACKGROUND = (12, 12, 12)
+_LEGEND_TEXT = (235, 235, 235)
+
+
+def difference_legend(width: int, titles: tuple[str, str] = ("A", "B"), height: int = 26) -> np.ndarray:
+    """The key to `render_comparison`'s difference colours, `width` px wide (on as many rows of `height` px as
+    it needs): a swatch of ONLY_A "only in <A>", of ONLY_B "only in <B>", and the grey -> yellow ramp "in both:
+    orientation turned 0 .. 90 deg". -> uint8 RGB."""
+    font, size = cv2.FONT_HERSHEY_SIMPLEX, 0.42
+    ramp = _angle_colour(np.linspace(0.0, 90.0, 60)).astype(np.uint8)  # [60, 3]
+    items = [(np.array([ONLY_A], np.uint8), f"only in {titles[0]}"), (np.array([ONLY_B], np.uint8), f"only in {titles[1]}"),
+             (ramp, "in both: orientation turned 0 deg (grey) .. 90 deg (yellow)")]
+    placed: list[list[tuple[int, np.ndarray, str]]] = [[]]
+    x = 6
+    for colours, text in items:
+        swatch_w = 22 if len(colours) == 1 else 60
+        w = swatch_w + 6 + cv2.getTextSize(text, font, size, 1)[0][0]
+        if placed[-1] and x + w > width - 4:
+            placed.append([])
+            x = 6
+        placed[-1].append((x, colours, text))
+        x += w + 18
+    bar = np.empty((height * len(placed), width, 3), dtype=np.uint8)
+    bar[:] = LEGEND_BACKGROUND
+    for r, row in enumerate(placed):
+        y = r * height
+        for x, colours, text in row:
+            swatch_w = 22 if len(colours) == 1 else 60
+            x1 = min(x + swatch_w, width)
+            strip = np.repeat(colours, -(-swatch_w // len(colours)), axis=0)[: x1 - x]
+            bar[y + 6 : y + height - 6, x:x1] = strip[None]
+            cv2.putText(bar, text, (x + swatch_w + 6, y + height - 9), font, size, _LEGEND_TEXT, 1, cv2.LINE_AA)
+    return bar

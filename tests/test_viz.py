@@ -12,7 +12,10 @@ from hairbot.commands import show
 from hairbot.errors import HairbotError, HairFileError
 from hairbot.state import GridConfig, HairState, voxelize_strands
 from hairbot.stroke import Stroke
-from hairbot.viz import ONLY_A, ONLY_B, render_comparison, render_motion, render_state, save_png
+from hairbot.viz import (
+    LEGEND_BACKGROUND, ONLY_A, ONLY_B, SAME_GREY, TURNED, VIEWS, render_comparison, render_motion, render_state,
+    save_png,
+)
 
 GRID = GridConfig()
 
@@ -60,12 +63,34 @@ def test_head_hides_hair_behind_it():
 
 def test_comparison_colours_what_differs():
     a, b = blob(-0.05), blob(0.05)
-    image = render_comparison(a, a, views=("front",), scale=2, head=False)
+    image = render_comparison(a, a, views=("front",), scale=2, head=False, legend=False)
     assert not (image == ONLY_A).all(-1).any() and not (image == ONLY_B).all(-1).any()
-    image = render_comparison(a, b, views=("front",), scale=2, head=False)
+    image = render_comparison(a, b, views=("front",), scale=2, head=False, legend=False)
     diff = image[:, 2 * image.shape[1] // 3 :]
     assert (np.abs(diff.astype(int) - ONLY_A).sum(-1) < 40).any()
     assert (np.abs(diff.astype(int) - ONLY_B).sum(-1) < 40).any()
+
+
+def test_comparison_has_a_legend_of_its_colours():
+    """The difference colours are explained under the panels: swatches of only-A, only-B and the grey -> yellow
+    ramp of the orientation change, with text, on the figure's dark background."""
+    a = blob(-0.05)
+    titles = ("before", "after")
+    plain = render_comparison(a, a, views=("front",), scale=2, head=False, titles=titles, legend=False)
+    image = render_comparison(a, a, views=("front",), scale=2, head=False, titles=titles)
+    assert image.shape[1] == plain.shape[1] and image.shape[0] > plain.shape[0]
+    np.testing.assert_array_equal(image[: plain.shape[0]], plain)
+    key = image[plain.shape[0]:].astype(int)
+    for colour in (ONLY_A, ONLY_B, SAME_GREY, TURNED):
+        assert (np.abs(key - colour).sum(-1) < 30).sum() > 40, colour  # a swatch (or the ramp's end), not a stray pixel
+    text = (key > 200).all(-1) & ~(np.abs(key - TURNED).sum(-1) < 60)
+    assert text.sum() > 100  # the labels (light text)
+    assert (key == LEGEND_BACKGROUND).all(-1).mean() > 0.5
+
+
+def test_show_views_match_the_renderer():
+    """`hairbot show` names the views itself (its parser imports no renderer): they must be viz's."""
+    assert set(show.VIEW_NAMES) == set(VIEWS) and set(show.DEFAULT_VIEWS) <= set(VIEWS)
 
 
 def test_motion_render_marks_the_tool_path(tmp_path):

@@ -1,7 +1,10 @@
 """Quick images of strands on the mannequin head: orthographic views drawn with OpenCV.
 
 `render_strands` draws one view; `render_views` tiles several with labels (the simulator's before/after
-PNGs); `tile` lays out a contact sheet; `save_png` writes one. Images are uint8 RGB [H, W, 3].
+PNGs); `tile` lays out a contact sheet; `save_png` writes one. Over a view, `draw_path` draws a polyline of
+head-frame points (a comb's tip path), `draw_tool` the comb at one pose, and `label` writes text;
+`add_title` puts a text bar above an image and `legend` draws a row of colour swatches with their meaning.
+Images are uint8 RGB [H, W, 3].
 
 Every view is a right-handed orthographic camera looking at the head centre, z up:
 front looks along -y (at the face), back along +y, side along -x (from the +x side; the face is on the
@@ -26,6 +29,7 @@ from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
 from hairbot.files import save_png  # noqa: F401  (re-exported: the renders are saved with it)
 from hairbot.head import default_head
+from hairbot.stroke import TOOL_LENGTH_M, TOOL_RADIUS_M
 
 View = Literal["front", "side", "back", "top"]
 ColorBy = Literal["orientation", "root", "depth", "hair"]
@@ -51,6 +55,10 @@ _HAIR = np.array([92.0, 58.0, 34.0])
 _LIGHT = np.array([0.35, 0.45, 0.82]) / np.linalg.norm([0.35, 0.45, 0.82])  # in camera axes
 _BEHIND_HEAD_M = 0.002
 """A hair segment this far behind the head's visible surface is hidden."""
+PATH_COLOR = (20, 110, 235)
+"""Default colour of `draw_path` (a comb's tip path): blue, unlike hair and skin."""
+TOOL_COLOR = (70, 70, 78)
+"""Default colour of `draw_tool` (the comb)."""
 
 
 def render_strands(
@@ -137,6 +145,119 @@ def tile(images: Sequence[np.ndarray], columns: int, *, gap: int = 4, background
         y, x = gap + r * (h + gap), gap + c * (w + gap)
         sheet[y : y + im.shape[0], x : x + im.shape[1]] = im
     return sheet
+
+
+def project(points: np.ndarray, *, view: View, size: tuple[int, int]) -> np.ndarray:
+    """Head-frame points [..., 3] m -> pixel coordinates [..., 2] (x right, y down, floats) in an image of
+    `size` (width, height) drawn by `render_strands` with the same view."""
+    axes, _, scale, origin = _camera(view, size)
+    cam = np.asarray(points, dtype=np.float64) @ axes.T
+    return np.stack([(cam[..., 0] - origin[0]) * scale, (origin[1] - cam[..., 1]) * scale], axis=-1)
+
+
+def draw_path(
+    image: np.ndarray,
+    points: np.ndarray,
+    *,
+    view: View,
+    color: tuple[int, int, int] = PATH_COLOR,
+    thickness: int = 2,
+    arrow: bool = True,
+) -> np.ndarray:
+    """Draw a polyline of head-frame points [P, 3] m over a `render_strands` image of the same view, in place
+    (on top of everything): a white halo under it, a dot at the first point and, with `arrow`, an arrow head at
+    the last (the direction of travel). Returns the image."""
+    px = project(np.asarray(points, dtype=np.float64).reshape(-1, 3), view=view, size=_size(image))
+    if len(px) == 0:
+        return image
+    pts = np.round(px * 16).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(image, [pts], False, (255, 255, 255), thickness + 2, cv2.LINE_AA, 4)
+    cv2.polylines(image, [pts], False, tuple(int(c) for c in color), thickness, cv2.LINE_AA, 4)
+    start = tuple(int(v) for v in np.round(px[0]))
+    cv2.circle(image, start, thickness + 3, (255, 255, 255), -1, cv2.LINE_AA)
+    cv2.circle(image, start, thickness + 2, tuple(int(c) for c in color), -1, cv2.LINE_AA)
+    if arrow and len(px) > 1:
+        # Back from the last point by ~12 px along the path, so the head sits on the path's last stretch.
+        seg = np.linalg.norm(np.diff(px, axis=0), axis=1)
+        back = np.concatenate([[0.0], np.cumsum(seg[::-1])])  # arc length from the end
+        k = int(np.searchsorted(back, 12.0))
+        if k < len(back) and back[-1] > 1.0:
+            tail = px[::-1][min(k, len(px) - 1)]
+            tip = px[-1]
+            cv2.arrowedLine(image, tuple(int(v) for v in np.round(tail)), tuple(int(v) for v in np.round(tip)),
+                            tuple(int(c) for c in color), thickness + 1, cv2.LINE_AA, 0, 0.9)
+    return image
+
+
+def draw_tool(
+    image: np.ndarray,
+    tip: np.ndarray,
+    axis: np.ndarray,
+    *,
+    view: View,
+    length: float = TOOL_LENGTH_M,
+    radius: float = TOOL_RADIUS_M,
+    color: tuple[int, int, int] = TOOL_COLOR,
+) -> np.ndarray:
+    """Draw the comb (a capsule from `tip` [3] m along the unit `axis` [3], toward the flange, `length` m long,
+    `radius` m thick) over a `render_strands` image of the same view, in place, on top. Returns the image."""
+    tip = np.asarray(tip, dtype=np.float64)
+    axis = np.asarray(axis, dtype=np.float64)
+    ends = project(np.stack([tip, tip + axis / max(np.linalg.norm(axis), 1e-12) * length]), view=view,
+                   size=_size(image))
+    _, _, scale, _ = _camera(view, _size(image))
+    width = max(3, int(round(2 * radius * scale)))
+    a, b = (tuple(int(v) for v in np.round(p)) for p in ends)
+    cv2.line(image, a, b, (255, 255, 255), width + 2, cv2.LINE_AA)
+    cv2.line(image, a, b, tuple(int(c) for c in color), width, cv2.LINE_AA)
+    cv2.circle(image, a, width // 2 + 2, (255, 255, 255), -1, cv2.LINE_AA)
+    cv2.circle(image, a, width // 2 + 1, (225, 40, 40), -1, cv2.LINE_AA)  # the tip: red
+    return image
+
+
+def label(image: np.ndarray, text: str, org: tuple[int, int] = (6, 16), scale: float = 0.45) -> np.ndarray:
+    """Write `text` (dark, with a white outline) at pixel `org` (left, baseline), in place. Returns the image."""
+    _label(image, text, org, scale)
+    return image
+
+
+def add_title(image: np.ndarray, text: str, *, height: int = 24, scale: float = 0.5) -> np.ndarray:
+    """The image under a white bar `height` px tall holding `text` (its font shrunk to fit the width). RGB uint8
+    (a new image)."""
+    bar = np.full((height, image.shape[1], 3), 255, dtype=np.uint8)
+    width = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0]
+    if width > image.shape[1] - 10:
+        scale *= (image.shape[1] - 10) / width
+    _label(bar, text, (6, height - 7), scale)
+    return np.concatenate([bar, image], axis=0)
+
+
+def legend(items: Sequence[tuple[tuple[int, int, int], str]], width: int, *, height: int = 26,
+           scale: float = 0.42) -> np.ndarray:
+    """A white bar `width` px wide: for each (colour, text) a filled swatch and its text, left to right, on as
+    many rows of `height` px as they need."""
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    rows: list[list[tuple[int, tuple[int, int, int], str]]] = [[]]
+    x = 8
+    for color, text in items:
+        w = 28 + cv2.getTextSize(text, font, scale, 1)[0][0]
+        if rows[-1] and x + w > width - 4:
+            rows.append([])
+            x = 8
+        rows[-1].append((x, color, text))
+        x += w + 18
+    bar = np.full((height * len(rows), width, 3), 255, dtype=np.uint8)
+    for r, row in enumerate(rows):
+        y = r * height
+        for x, color, text in row:
+            cv2.rectangle(bar, (x, y + 6), (x + 22, y + height - 7), tuple(int(c) for c in color), -1)
+            cv2.rectangle(bar, (x, y + 6), (x + 22, y + height - 7), (60, 60, 60), 1)
+            cv2.putText(bar, text, (x + 28, y + height - 9), font, scale, (30, 30, 30), 1, cv2.LINE_AA)
+    return bar
+
+
+def _size(image: np.ndarray) -> tuple[int, int]:
+    return int(image.shape[1]), int(image.shape[0])
 
 
 # ---------------------------------------------------------------------------------------------------------
