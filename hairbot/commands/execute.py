@@ -29,9 +29,12 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from hairbot.errors import ConfigError
+
+SIM_STRANDS, SIM_VERTICES = 200, 32
+"""Size of the hairstyle `--sim` puts on the mannequin."""
+MOVED_M = 0.005
+"""--sim reports the strands whose farthest vertex moved more than this."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,6 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate-hz", type=float, default=100.0, help="control rate of the trajectory (default 100)")
     p.add_argument("--q-start", default=None, metavar="Q1,...,Q6",
                    help="start configuration in radians for a dry run without --robot-ip (default: home)")
+    p.add_argument("--no-progress", action="store_true", help="--sim: no progress bar (on stderr)")
     p.set_defaults(func=run)
 
 
@@ -60,7 +64,9 @@ def make_xarm_executor(ip: str):
     return XArmExecutor(XArmConfig(ip=ip))
 
 
-def _q_start(text: str | None, robot) -> np.ndarray:
+def _q_start(text: str | None, robot):
+    import numpy as np
+
     if text is None:
         return robot.home_q
     try:
@@ -72,11 +78,9 @@ def _q_start(text: str | None, robot) -> np.ndarray:
     return q
 
 
-def run(args: argparse.Namespace) -> int:
-    from hairbot.robot.model import default_robot
-    from hairbot.robot.plan import PlanConfig, plan_stroke
-    from hairbot.robot.timing import TimingConfig
-    from hairbot.stroke import Stroke
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Everything about the arguments that can fail, before any planning or simulation."""
+    from hairbot.commands.args import check_device, check_output_dir, check_output_file
 
     if args.execute and not args.robot_ip:
         raise ConfigError("--execute needs --robot-ip (the arm to move); without both this is a dry run")
@@ -84,7 +88,33 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--sim runs the simulated arm; it cannot be combined with --robot-ip")
     if args.q_start is not None and args.robot_ip:
         raise ConfigError("--q-start is for dry runs without an arm; with --robot-ip the start is measured")
+    if not args.rate_hz > 0:
+        raise ConfigError(f"--rate-hz: expected a control rate > 0 Hz, got {args.rate_hz}")
+    if args.out is not None and not args.sim:
+        raise ConfigError("--out is where --sim writes the hair before/after; add --sim (or leave --out out)")
+    if args.q_start is not None:
+        _q_start(args.q_start, None)
+    check_output_file(args.json, "--json")
+    check_output_dir(args.out)
+    if args.sim:
+        from hairbot.hair.styles import style_config
+
+        style_config(args.style, num_strands=SIM_STRANDS, num_vertices=SIM_VERTICES)
+        check_device(args.device)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hairbot.stroke import Stroke
+
+    _check_arguments(args)
     stroke = Stroke.load(args.stroke)
+
+    import numpy as np
+
+    from hairbot.robot.model import default_robot
+    from hairbot.robot.plan import PlanConfig, plan_stroke
+    from hairbot.robot.timing import TimingConfig
+
     robot = default_robot()
     executor = None
     try:
@@ -132,19 +162,24 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_in_sim(checked, args: argparse.Namespace) -> dict:
+    import numpy as np
+    from tqdm import tqdm
+
     from hairbot.hair.io import save_hair
     from hairbot.hair.render import render_views, save_png
     from hairbot.hair.styles import make_hairstyle
     from hairbot.executors.sim import SimExecutor
     from hairbot.scene.hair_scene import HairScene
 
-    hair = make_hairstyle(args.style, num_strands=200, num_vertices=32)
+    hair = make_hairstyle(args.style, num_strands=SIM_STRANDS, num_vertices=SIM_VERTICES)
     scene = HairScene(hair, device=args.device)
     scene.set_arm_qpos(checked.q[0])
-    result = SimExecutor(scene).execute(checked)
+    steps = int(np.ceil(checked.t[-1] / scene.dt))
+    with tqdm(total=steps, desc="sim", unit="step", disable=args.no_progress, file=sys.stderr) as bar:
+        result = SimExecutor(scene, on_step=lambda k: bar.update(1)).execute(checked)
     force = np.linalg.norm(result.data["hair_force_n"], axis=1)
-    print(f"sim: {'completed' if result.completed else 'ABORTED: ' + result.aborted_reason}; "
-          f"{len(force)} steps, max hair force {force.max():.3f} N")
+    moved = np.linalg.norm(result.data["hair"].positions - hair.positions, axis=-1).max(axis=-1) > MOVED_M
+    print(sim_report_line(result.completed, result.aborted_reason, force, moved))
     if args.out is not None:
         save_hair(hair, args.out / "hair_before.npz")
         save_hair(result.data["hair"], args.out / "hair_after.npz")
@@ -152,6 +187,25 @@ def _run_in_sim(checked, args: argparse.Namespace) -> dict:
         save_png(args.out / "hair_after.png", render_views(result.data["hair"].positions))
         print(f"wrote {args.out}/hair_before|after.npz|png")
     return result.to_json() | {"max_hair_force_n": float(force.max())}
+
+
+def sim_report_line(completed: bool, reason: str, force_n, moved) -> str:
+    """The line `--sim` prints: outcome, steps (one per entry of `force_n`, the hair force magnitude per step,
+    N), the largest force in mN and how many strands (`moved`, bool per strand) moved."""
+    import numpy as np
+
+    force_n, moved = np.asarray(force_n, dtype=float), np.asarray(moved, dtype=bool)
+    peak = float(force_n.max()) if force_n.size else 0.0
+    return (f"sim: {'completed' if completed else 'ABORTED: ' + reason}; {force_n.size} steps, max hair force "
+            f"{format_force(peak)}, {int(moved.sum())} of {moved.size} strands moved > {MOVED_M * 1000:g} mm")
+
+
+def format_force(newton: float) -> str:
+    """A hair force (N) printed in mN, the scale the comb meets: "1.896 mN", "0.031 mN", "4.2e-03 mN", "0 mN"."""
+    mn = float(newton) * 1000.0
+    if mn == 0.0:
+        return "0 mN"
+    return f"{mn:.3f} mN" if abs(mn) >= 0.01 else f"{mn:.1e} mN"
 
 
 def _confirm(ip: str, checked) -> bool:
@@ -172,6 +226,8 @@ def _write(path: Path | None, doc: dict) -> None:
 
 
 def _print_plan(stroke, checked) -> None:
+    import numpy as np
+
     tr = checked.trajectory
     length = float(np.linalg.norm(np.diff(stroke.tips, axis=0), axis=1).sum())
     parts = ", ".join(f"{s.label} {(s.stop - s.start) / tr.rate_hz:.2f} s" for s in tr.segments)

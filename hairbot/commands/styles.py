@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from hairbot.hair.styles import STYLE_NAMES
-
     p = sub.add_parser("styles", help="list the hairstyle presets or draw a contact sheet", description=__doc__)
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--list", action="store_true", help="print every preset with its split and key parameters")
@@ -18,14 +17,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vertices", type=int, default=100, help="vertices per strand (default 100; fewer turn "
                    "curls into waves)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--only", nargs="+", metavar="STYLE", choices=STYLE_NAMES, help="only these presets")
+    p.add_argument("--only", nargs="+", metavar="STYLE", help="only these presets (names as --list prints them)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from hairbot.commands.args import check_count, check_output_dir
+    from hairbot.errors import ConfigError
     from hairbot.hair.styles import STYLE_NAMES, style_config, style_description, style_split
 
+    unknown = [name for name in args.only or () if name not in STYLE_NAMES]
+    if unknown:
+        raise ConfigError(f"--only: unknown hairstyle {unknown[0]!r}; valid names: {', '.join(STYLE_NAMES)}")
+    check_count(args.strands, "--strands", 1)
+    check_count(args.vertices, "--vertices", 2)
+    check_output_dir(args.out)
     names = list(args.only or STYLE_NAMES)
+    for name in names:  # every size problem (e.g. curls too fine for --vertices) before any drawing
+        style_config(name, num_strands=args.strands, num_vertices=args.vertices, seed=args.seed)
     if args.list:
         for name in names:
             cfg = style_config(name, num_strands=args.strands, num_vertices=args.vertices, seed=args.seed)
@@ -43,7 +52,7 @@ def _contact_sheet(args: argparse.Namespace, names: list[str]) -> int:
 
     t0 = time.perf_counter()
     panels = []
-    for name in tqdm(names, desc="styles", unit="style"):
+    for name in tqdm(names, desc="styles", unit="style", file=sys.stderr):
         hair = make_hairstyle(name, num_strands=args.strands, num_vertices=args.vertices, seed=args.seed)
         panels.append(render_views(hair, views=("front", "side"), size=(220, 280),
                                    title=f"{name} ({style_split(name)})"))

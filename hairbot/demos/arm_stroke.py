@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
+import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from hairbot.errors import require
 from hairbot.hair.render import save_png
 from hairbot.hair.styles import make_hairstyle
-from hairbot.sim.config import SimConfig
 from hairbot.stroke import Stroke
+
+MOVED_M = 0.005
+"""summary's strands_moved_over_5mm: strands whose farthest vertex moved more than this."""
 
 
 @dataclass(kw_only=True)
@@ -32,6 +37,23 @@ class StrokeDemoConfig:
     video_fps: float = 0.0
     """> 0: also write `stroke.mp4` from the first camera at this many frames per simulated second."""
     seed: int = 0
+    progress: bool = False
+    """Show a progress bar of the coupled steps (tqdm, on stderr)."""
+
+    def validate(self) -> "StrokeDemoConfig":
+        """Every option checked before any work (ConfigError / StrokeError naming the problem)."""
+        from hairbot.hair.styles import style_config
+        from hairbot.sim.config import SimConfig
+
+        require(self, self.strands >= 1, "strands", "an integer >= 1")
+        require(self, self.vertices >= 2, "vertices", "an integer >= 2")
+        require(self, len(self.cameras) >= 1, "cameras", "at least one camera name")
+        require(self, self.width >= 16 and self.height >= 16, "width", "width and height >= 16 px")
+        require(self, math.isfinite(self.video_fps) and self.video_fps >= 0.0, "video_fps", ">= 0 (0: no video)")
+        style_config(self.style, num_strands=self.strands, num_vertices=self.vertices, seed=self.seed)
+        SimConfig.preset(self.preset)
+        Stroke.load(self.stroke)
+        return self
 
 
 def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
@@ -42,7 +64,11 @@ def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
     from hairbot.executors.sim import SimExecutor
     from hairbot.scene.hair_scene import HairScene
     from hairbot.scene.render import SceneRenderer
+    from hairbot.sim.config import SimConfig
 
+    from tqdm import tqdm
+
+    cfg.validate()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     hair = make_hairstyle(cfg.style, num_strands=cfg.strands, num_vertices=cfg.vertices, seed=cfg.seed)
@@ -60,13 +86,20 @@ def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
         video = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), cfg.video_fps, (cfg.width, cfg.height))
     every = max(1, int(round(1.0 / (cfg.video_fps * scene.dt)))) if video is not None else 0
 
+    bar = tqdm(total=int(np.ceil(checked.t[-1] / scene.dt)), desc="stroke", unit="step", disable=not cfg.progress,
+               file=sys.stderr)
+
     def record(k: int) -> None:
+        bar.update(1)
         if video is not None and (k + 1) % every == 0:
             video.write(renderer.render(cfg.cameras[0])[:, :, ::-1])
 
     start = time.perf_counter()
     executor = SimExecutor(scene, on_step=record)
-    result = executor.execute(checked)
+    try:
+        result = executor.execute(checked)
+    finally:
+        bar.close()
     wall = time.perf_counter() - start
     if video is not None:
         video.release()
@@ -80,7 +113,7 @@ def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
         "wall_s": wall,
         "coupled_steps_per_s": len(force) / wall,
         "max_hair_force_n": float(force.max()),
-        "strands_moved_over_5mm": int((moved > 0.005).sum()),
+        "strands_moved_over_5mm": int((moved > MOVED_M).sum()),
         "completed": result.completed,
         "checks": {c["rule"]: c["passed"] for c in checked.report.to_json()},
     }
