@@ -9,7 +9,7 @@ import pytest
 
 from hairbot import cli
 from hairbot.commands import execute as execute_cmd
-from hairbot.robot import uf850_constants as C
+from hairbot.robot import uf850_constants as uf850
 from hairbot.executors import XArmConfig, XArmExecutor
 from hairbot.robot.model import REPO_ROOT, default_robot
 from hairbot.stroke import Stroke
@@ -35,7 +35,7 @@ def test_dry_run_writes_the_documented_json(tmp_path, capsys):
     np.testing.assert_allclose(doc["T_head_base"], robot.T_head_base, atol=1e-12)
     np.testing.assert_allclose(doc["T_flange_tip"], robot.T_flange_tip, atol=1e-12)
     t, q = np.array(doc["t"]), np.array(doc["q"])
-    assert q.shape == (len(t), 6) and doc["joint_names"] == list(C.JOINT_NAMES)
+    assert q.shape == (len(t), 6) and doc["joint_names"] == list(uf850.JOINT_NAMES)
     np.testing.assert_allclose(np.diff(t), 1.0 / doc["rate_hz"], atol=1e-12)
     np.testing.assert_allclose(q[0], robot.home_q, atol=1e-12)  # a dry run starts at home
     assert all(c["passed"] for c in doc["checks"]) and doc["passed"] is True
@@ -43,7 +43,7 @@ def test_dry_run_writes_the_documented_json(tmp_path, capsys):
                                                    "joint_position", "workspace", "hair_force"}
     # The JSON is self-consistent: FK of q with its own frames puts the tool tip on every stroke pose.
     T_hb, T_ft = np.array(doc["T_head_base"]), np.array(doc["T_flange_tip"])
-    tips = (T_hb @ C.dh_flange_pose(q) @ T_ft)[:, :3, 3]
+    tips = (T_hb @ uf850.dh_flange_pose(q) @ T_ft)[:, :3, 3]
     stroke = Stroke.load(EXAMPLE)
     seg = next(s for s in doc["segments"] if s["label"] == "stroke")
     d = np.linalg.norm(tips[seg["start"]:seg["stop"], None] - stroke.tips[None], axis=-1).min(axis=0)
