@@ -6,10 +6,15 @@ A stroke is a sequence of tool poses sampled in time, in the head frame: the tip
 
 Stroke file (JSON), stable: {"frame": "head", "poses": [{"tip": [x, y, z], "axis": [x, y, z]}, ...],
 "duration_s": optional}, metres.
+
+Tool tracks: `ToolTrack` is the comb's pose over time, piecewise linear between knots (a stroke's poses, the
+simulator's per-step track, a window of either); `Track` interpolates any values the same way (a joint
+trajectory).
 """
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,13 +82,15 @@ class Stroke:
             return np.linspace(0.0, self.duration_s, len(self.tips))
         return np.concatenate([[0.0], np.cumsum(seg)]) / total * self.duration_s
 
+    @property
+    def track(self) -> "ToolTrack":
+        """The poses at their `times`, over [0, duration_s] s."""
+        return ToolTrack(self.times, self.tips, self.axes).window(0.0, self.duration_s)
+
     def at(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Tool tip and axis at time(s) t, interpolated linearly (axis renormalised). -> ([..., 3], [..., 3])."""
-        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, self.duration_s)
-        times = self.times
-        tip = np.stack([np.interp(t, times, self.tips[:, i]) for i in range(3)], axis=-1)
-        axis = np.stack([np.interp(t, times, self.axes[:, i]) for i in range(3)], axis=-1)
-        return tip, axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+        """Tool tip and axis at time(s) t s (clamped to [0, duration_s]), interpolated linearly (axis
+        renormalised). -> ([..., 3] m, [..., 3] unit)."""
+        return self.track.at(t)
 
     def resample(self, count: int) -> "Stroke":
         """The same stroke as `count` poses uniformly spaced in time (the paper's K key poses)."""
@@ -198,12 +205,65 @@ def scalp_stroke(
     return Stroke.from_tips(tips, axes, speed_m_s)
 
 
-def key_poses_from_track(tip: np.ndarray, axis: np.ndarray, start: int, stop: int, count: int
-                         ) -> tuple[np.ndarray, np.ndarray]:
-    """`count` tool poses uniform in time from step `start` to step `stop` of a per-step track (tip, axis
-    [L, 3], pose k at time k * dt), linearly interpolated. -> (tips [count, 3] m, unit axes [count, 3])."""
-    steps = np.linspace(float(start), float(stop), count)
-    index = np.arange(len(tip))
-    tips = np.stack([np.interp(steps, index, tip[:, i]) for i in range(3)], axis=-1)
-    axes = np.stack([np.interp(steps, index, axis[:, i]) for i in range(3)], axis=-1)
-    return tips, axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+class Track:
+    """Values that vary piecewise linearly in time: knots t [L] (non-decreasing, in s, or in solver steps for a
+    per-step track) and values [L, C]. Between knots every column is interpolated linearly (`np.interp`);
+    before the first knot and after the last the end values hold."""
+
+    def __init__(self, t: np.ndarray, values: np.ndarray):
+        t = np.asarray(t, dtype=np.float64)
+        values = np.asarray(values, dtype=np.float64)
+        if t.ndim != 1 or len(t) < 1 or values.ndim != 2 or len(values) != len(t):
+            raise StrokeError(f"track: expected knots t [L>=1] and values [L, C], got shapes {t.shape} and "
+                              f"{values.shape}")
+        if not (np.diff(t) >= 0).all():
+            raise StrokeError("track: knot times must be non-decreasing")
+        self.t = t
+        self.values = values
+
+    def at(self, t: float | np.ndarray) -> np.ndarray:
+        """Values at time(s) t (the knots' unit): [..., C] for t of shape [...]."""
+        return np.stack([np.interp(t, self.t, self.values[:, j]) for j in range(self.values.shape[1])], axis=-1)
+
+
+class ToolTrack:
+    """The comb's pose over time, piecewise linear between knots: tips [L, 3] m and axes [L, 3] (tip -> flange;
+    any length > 0, the interpolated axis is renormalised) at knot times t [L] (s, or solver steps for
+    `per_step`). A track covers [start, stop], by default its knots' span; `window` restricts it without
+    changing the interpolation."""
+
+    def __init__(self, t: np.ndarray, tips: np.ndarray, axes: np.ndarray):
+        self._tips = Track(t, tips)
+        self._axes = Track(t, axes)
+        if self._tips.values.shape[1] != 3 or self._axes.values.shape[1] != 3:
+            raise StrokeError(f"tool track: expected tips and axes [L, 3], got {self._tips.values.shape} and "
+                              f"{self._axes.values.shape}")
+        self.start = float(self._tips.t[0])
+        """First time the track covers (the knots' unit)."""
+        self.stop = float(self._tips.t[-1])
+        """Last time the track covers."""
+
+    @classmethod
+    def per_step(cls, tips: np.ndarray, axes: np.ndarray) -> "ToolTrack":
+        """A track sampled once per solver step: pose k at time k, in steps (tips, axes [L, 3])."""
+        return cls(np.arange(len(tips)), tips, axes)
+
+    def window(self, t0: float, t1: float) -> "ToolTrack":
+        """The part of the track from t0 to t1 (t0 <= t1, the knots' unit): the same knots and interpolation,
+        clamped to [t0, t1]."""
+        if not t0 <= t1:
+            raise StrokeError(f"tool track window: expected t0 <= t1, got {t0} > {t1}")
+        part = copy.copy(self)
+        part.start, part.stop = float(t0), float(t1)
+        return part
+
+    def at(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tip and unit axis at time(s) t, clamped to [start, stop]. -> (tips [..., 3] m, axes [..., 3])."""
+        t = np.clip(np.asarray(t, dtype=np.float64), self.start, self.stop)
+        axis = self._axes.at(t)
+        return self._tips.at(t), axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+
+    def key_poses(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """`count` poses uniform in time from start to stop (the paper's K key poses).
+        -> (tips [count, 3] m, unit axes [count, 3])."""
+        return self.at(np.linspace(self.start, self.stop, count))

@@ -123,6 +123,7 @@ def test_states_change_near_the_motion_and_not_far_from_it(clean):
 
 def test_filters_remove_a_planted_diverged_and_a_planted_no_contact_stroke(tmp_path, monkeypatch):
     import hairbot.data.generate as gen
+    import hairbot.data.simulate as simulate
     from hairbot.data.strokes import StrokeSampler
     from hairbot.sim.solver import HairSolver
 
@@ -136,8 +137,9 @@ def test_filters_remove_a_planted_diverged_and_a_planted_no_contact_stroke(tmp_p
             object.__setattr__(s, "tool_tips", s.tool_tips + np.array([0.0, 0.0, 0.2]))
         return s
 
-    plan_unit, plans = gen.plan_unit, []
-    monkeypatch.setattr(gen, "plan_unit", lambda strokes, config: plans.append(plan_unit(strokes, config)) or plans[-1])
+    plan_unit, plans = simulate.plan_unit, []
+    monkeypatch.setattr(simulate, "plan_unit",
+                        lambda strokes, config: plans.append(plan_unit(strokes, config)) or plans[-1])
     step = HairSolver.step
 
     def poisoned(self):  # the world without the lifted stroke blows up at step 5
@@ -185,15 +187,15 @@ def test_pausing_the_worlds_that_finished_changes_no_byte_of_the_dataset(clean, 
 
 KILL = """
 import os, signal, sys
-import hairbot.data.generate as gen
-flush = gen._Voxelizer.flush
+import hairbot.data.simulate as simulate
+flush = simulate._Voxelizer.flush
 calls = []
 def killing(self):
     calls.append(1)
     if len(calls) == 2:  # inside the second unit, after its shard was opened under the temporary name
         os.kill(os.getpid(), signal.SIGKILL)
     flush(self)
-gen._Voxelizer.flush = killing
+simulate._Voxelizer.flush = killing
 from hairbot.cli import main
 main(sys.argv[1:])
 """
@@ -277,7 +279,7 @@ def test_rerun_skips_complete_shards_and_a_changed_config_is_refused(clean):
 
 
 def test_shard_and_device_come_from_torchrun_variables():
-    from hairbot.data.generate import resolve_device, resolve_shard
+    from hairbot.commands.data import resolve_device, resolve_shard
 
     assert resolve_shard(None, {}) == (0, 1)
     assert resolve_shard(None, {"RANK": "3", "WORLD_SIZE": "8"}) == (3, 8)
@@ -303,8 +305,8 @@ def test_info_and_show_commands(clean, tmp_path, capsys):
     assert cli(["data", "show", str(clean), "--index", "999", "--out", str(png)]) == 2
 
 
-def test_config_errors_say_expected_and_received():
-    with pytest.raises(ConfigError, match=r"max_span: expected in \[1, segments = 3\], received 4"):
+def test_config_errors_say_expected_and_got():
+    with pytest.raises(ConfigError, match=r"GenerateConfig.max_span: expected in \[1, segments = 3\], got 4"):
         tiny(max_span=4)
     with pytest.raises(ConfigError, match="unknown hairstyle 'nope'"):
         tiny(styles=("nope",))
@@ -315,7 +317,7 @@ def test_config_errors_say_expected_and_received():
 def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling_ones():
     from types import SimpleNamespace
 
-    from hairbot.data.generate import _moved_strands
+    from hairbot.data.filters import moved_strands
 
     config = tiny()
     rest = np.zeros((4, 3, 3), np.float32)
@@ -329,7 +331,7 @@ def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling
     sim = SimpleNamespace(valid=np.array([True, True]), displacement=displacement)
     tips = np.tile([[0.01, 0.0, 0.0]], (4, 1))  # the comb stays over strand 0, its axis along z
     axes = np.tile([[0.0, 0.0, 1.0]], (4, 1))
-    moved, far = _moved_strands(config, rest, sim, [0], [1], [tips], [axes], np.array([0.5]))
+    moved, far = moved_strands(config, rest, sim, [0], [1], [tips], [axes], np.array([0.5]))
     assert moved.tolist() == [3]  # strands 0, 1, 2
     assert far.tolist() == [1]  # only strand 2: 20 cm from the comb and at rest before
 

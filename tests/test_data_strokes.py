@@ -14,7 +14,7 @@ from hairbot.data.strokes import (
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import make_hairstyle
 from hairbot.head import CRANIUM_CENTER, HeadRegion, default_head, head_regions
-from hairbot.stroke import Stroke
+from hairbot.stroke import Stroke, ToolTrack
 
 DT = 0.01
 REASONS = ("unreachable", "timing", "too_slow")
@@ -68,9 +68,15 @@ def test_strokes_run_over_the_scalp_within_the_sampled_ranges(sampled):
             assert r in REASONS or r.startswith(("region:", "safety:")), r
 
 
-def test_every_accepted_stroke_passes_the_robot_check(sampled):
-    for s in sampled[:3]:
-        assert check_stroke(s.stroke).passed
+def test_the_tool_tracks_never_outrun_the_commanded_speed_nor_dip_below_the_commanded_height(sampled):
+    head = default_head()
+    for s in sampled:
+        p = s.params
+        speed = np.linalg.norm(np.diff(s.tool_tips, axis=0), axis=1) / DT  # m/s, step to step
+        assert speed.max() <= 1.01 * p["speed_m_s"]  # the arm may only slow the stroke down
+        assert speed.max() > 0.5 * p["speed_m_s"]  # and does not crawl through all of it
+        height = head.sdf(s.tool_tips)  # m, tip centre above the head surface
+        assert height.min() > p["depth_m"] - 2e-3  # within the 2 mm tracking tolerance of the commanded height
 
 
 def test_arm_track_is_slower_than_the_commanded_stroke_but_follows_it(hair, sampled):
@@ -161,9 +167,26 @@ def test_unreachable_stroke_is_rejected_with_its_reason():
         check_stroke(inside)
 
 
-def test_config_errors_say_expected_and_received():
-    with pytest.raises(ConfigError, match=r"speed_m_s: expected \(low, high\) with 0.001 <= low <= high <= 0.15, "
-                                          r"received \(0.1, 0.3\)"):
+def test_config_errors_say_expected_and_got():
+    with pytest.raises(ConfigError, match=r"StrokeSamplerConfig.speed_m_s: expected \(low, high\) with 0.001 <= low "
+                                          r"<= high <= 0.15, got \(0.1, 0.3\)"):
         StrokeSamplerConfig(speed_m_s=(0.1, 0.3)).validate()
     with pytest.raises(ConfigError, match="allowed_regions"):
         StrokeSamplerConfig(allowed_regions=("HAT",)).validate()
+
+
+def test_a_tool_track_window_keeps_the_interpolation_and_clamps_to_its_ends():
+    rng = np.random.default_rng(0)
+    tips, axes = rng.normal(size=(40, 3)), rng.normal(size=(40, 3))
+    track = ToolTrack.per_step(tips, axes)
+    part = track.window(7, 23.5)
+    t = np.linspace(7.0, 23.5, 16)
+    for got, want in zip(part.key_poses(16), track.at(t)):
+        np.testing.assert_array_equal(got, want)
+    tip, axis = part.at(np.array([0.0, 7.0, 12.0, 30.0]))
+    np.testing.assert_array_equal(tip[[0, 2, 3]], [tips[7], tips[12], track.at(23.5)[0]])  # clamped; knots hit
+    np.testing.assert_allclose(track.at(23.5)[0], 0.5 * (tips[23] + tips[24]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(axis, axis=-1), 1.0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(axis[1], axes[7] / np.linalg.norm(axes[7]), rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="t0 <= t1"):
+        track.window(5, 4)

@@ -8,12 +8,11 @@ from hairbot.hair.styles import make_hairstyle
 from hairbot.robot import plan_stroke
 from hairbot.scene import HairScene
 from hairbot.scene.batched import BatchedHairScene
-from hairbot.stroke import scalp_stroke
+from hairbot.stroke import Track, scalp_stroke
 
 
 def targets_at(checked, t: float) -> np.ndarray:
-    t = min(t, checked.t[-1])
-    return np.array([np.interp(t, checked.t, checked.q[:, j]) for j in range(6)])
+    return Track(checked.t, checked.q).at(t)
 
 
 def test_batched_worlds_match_the_single_scene():

@@ -29,11 +29,12 @@ from pathlib import Path
 import warp as wp
 
 from hairbot.data import Shard, generate_dataset, preset_config
-from hairbot.data.generate import last_recorded_steps, parse_styles
+from hairbot.data.units import last_recorded_steps
 from hairbot.data.store import complete_shards
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
 from hairbot.commands.args import sim_overrides
+from hairbot.commands.data import parse_styles
 
 PAPER_TRANSITIONS = 10_000
 """Kept training transitions of the paper's dataset (Experiments > "Data")."""

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 
@@ -53,9 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_generate(args: argparse.Namespace) -> int:
-    from hairbot.data.generate import (
-        generate_dataset, parse_styles, preset_config, print_summary, resolve_device, resolve_shard,
-    )
+    from hairbot.data.config import preset_config
+    from hairbot.data.generate import generate_dataset, print_summary
     from hairbot.errors import ConfigError
 
     overrides: dict = {}
@@ -78,6 +79,48 @@ def run_generate(args: argparse.Namespace) -> int:
                                progress=not args.no_progress)
     print_summary(summary)
     return 0
+
+
+def parse_styles(text: str) -> tuple[str, ...]:
+    """--styles: 'a,b' or a split name ('train', 'unseen', 'all') -> style names, in order, each once."""
+    from hairbot.errors import ConfigError
+    from hairbot.hair.styles import STYLE_NAMES, TRAIN_STYLES, UNSEEN_STYLES
+
+    groups = {"train": TRAIN_STYLES, "unseen": UNSEEN_STYLES, "all": STYLE_NAMES}
+    names: list[str] = []
+    for part in (p.strip() for p in text.split(",") if p.strip()):
+        names.extend(groups.get(part, (part,)))
+    if not names:
+        raise ConfigError(f"--styles: expected comma-separated style names or one of {sorted(groups)}, "
+                          f"received {text!r}")
+    return tuple(dict.fromkeys(names))
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """--shard: 'i/n' -> (i, n) with 0 <= i < n."""
+    from hairbot.errors import ConfigError
+
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ConfigError(f"--shard: expected i/n (e.g. 0/4), received {text!r}") from None
+    if not (n >= 1 and 0 <= i < n):
+        raise ConfigError(f"--shard: expected 0 <= i < n, received {text!r}")
+    return i, n
+
+
+def resolve_shard(text: str | None, environ: Mapping[str, str] = os.environ) -> tuple[int, int]:
+    """The worker's (i, n): --shard if given, else torchrun's RANK / WORLD_SIZE, else (0, 1)."""
+    if text is not None:
+        return parse_shard(text)
+    if "WORLD_SIZE" in environ:
+        return parse_shard(f"{environ.get('RANK', '0')}/{environ['WORLD_SIZE']}")
+    return 0, 1
+
+
+def resolve_device(device: str, environ: Mapping[str, str] = os.environ) -> str:
+    """--device: 'cuda' -> 'cuda:$LOCAL_RANK' (0 without it); other names unchanged."""
+    return f"cuda:{environ.get('LOCAL_RANK', '0')}" if device == "cuda" else device
 
 
 def run_info(args: argparse.Namespace) -> int:

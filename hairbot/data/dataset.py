@@ -34,7 +34,7 @@ from hairbot.errors import ConfigError
 from hairbot.hair.styles import style_split
 from hairbot.state.grid import GridConfig, canonical_sign
 from hairbot.state.motion import MotionConfig, motion_map_from_poses
-from hairbot.stroke import key_poses_from_track
+from hairbot.stroke import ToolTrack
 
 Split = Literal["train", "unseen", "all"]
 
@@ -136,8 +136,8 @@ class TransitionDataset(Dataset):
         before = self.shards.state(k, int(col["before"]), self.strands)
         after = self.shards.state(k, int(col["after"]), self.strands)
         world = int(col["world"])
-        tips, axes = key_poses_from_track(shard.read("tool/tip", world), shard.read("tool/axis", world),
-                                          int(col["step_start"]), int(col["active_stop"]), self.motion.num_poses)
+        track = ToolTrack.per_step(shard.read("tool/tip", world), shard.read("tool/axis", world))
+        tips, axes = track.window(int(col["step_start"]), int(col["active_stop"])).key_poses(self.motion.num_poses)
         item = {
             **before,
             **{f"next_{key}": value for key, value in after.items()},

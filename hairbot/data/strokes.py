@@ -13,7 +13,7 @@ comb along a great-circle arc with the tip a set height above the scalp, lift of
    radius, the deepest the comb goes into the hair), tip speed;
 4. tool axis: the outward normal leaned by `tilt_deg` toward the head's up direction (+z projected on the
    tangent plane), turned about the normal by up to `tilt_azimuth_deg` (the arm stands low at the head's -x
-   side; leaning up keeps the flange within its reach: about twice the acceptance of an untilted comb);
+   side; leaning up keeps the flange within its reach);
 5. checks, in order, each rejection counted under its reason:
    - "region:<NAME>": the path leaves `allowed_regions` (face, ears, neck, ...) within the shortest allowed
      length; a longer path is cut where it leaves them (cleaning strokes stop at the hairline);
@@ -27,13 +27,15 @@ The hair is then driven by one of two tool paths (`ToolPath`), both behind the s
 the arm executes: Ruckig ramps, a stop at the put-down and at the lift-off corner, any slow-down to respect
 the joint limits or the speed cap, the <= 2 mm tracking error);
 "stroke" (`--kinematic-only`): the sampled stroke's poses at its own constant-speed timing.
-Both are resampled at the simulator's step (`SampledStroke.tool_tips[k]` is the pose at time k * dt).
+Both are resampled at the simulator's step, linearly between their poses (`hairbot.stroke.ToolTrack`):
+`SampledStroke.tool_tips[k]` is the pose at time k * dt.
 
 Everything is a function of the `numpy.random.Generator` passed to `StrokeSampler.sample`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
@@ -41,9 +43,9 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hairbot.errors import ConfigError, HairbotError, SafetyViolation, UnreachablePose
+from hairbot.errors import ConfigError, HairbotError, SafetyViolation, UnreachablePose, require
 from hairbot.head import CRANIUM_CENTER, HeadModel, HeadRegion, default_head, head_regions
-from hairbot.stroke import Stroke, scalp_path, scalp_stroke
+from hairbot.stroke import Stroke, ToolTrack, scalp_path, scalp_stroke
 
 if TYPE_CHECKING:
     from hairbot.robot import CheckedTrajectory, PlanConfig
@@ -102,28 +104,21 @@ class StrokeSamplerConfig:
     max_duration_s: float = 12.0
     """Longest tool track accepted, s ("too_slow" otherwise): the arm slows some strokes down (the joint jerk
     limit where the comb turns fast with the scalp's normal, the near-head speed cap), and one long stroke
-    holds up its whole batch."""
+    holds up its whole unit."""
     max_attempts: int = 200
     """Candidates drawn per accepted stroke before giving up."""
 
     def validate(self) -> "StrokeSamplerConfig":
-        def need(ok: bool, name: str, expected: str) -> None:
-            if not ok:
-                raise ConfigError(f"StrokeSamplerConfig.{name}: expected {expected}, received {getattr(self, name)!r}")
-
-        def need_range(name: str, lo: float, hi: float) -> None:
-            r = getattr(self, name)
-            ok = len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi
-            need(ok, name, f"(low, high) with {lo} <= low <= high <= {hi}")
-
+        need = functools.partial(require, self)
         need(0.0 <= self.clean_fraction <= 1.0, "clean_fraction", "in [0, 1]")
         need(len(self.mess_directions) > 0 and set(self.mess_directions) <= {"against", "across", "random"},
              "mess_directions", "a non-empty tuple of 'against', 'across', 'random'")
         need(0.0 <= self.heading_jitter_deg <= 180.0, "heading_jitter_deg", "in [0, 180]")
-        need_range("length_m", 0.005, 0.3)
-        need_range("depth_m", 0.0, 0.05)
-        need_range("speed_m_s", 1e-3, 0.15)
-        need_range("tilt_deg", 0.0, 80.0)
+        for name, lo, hi in (("length_m", 0.005, 0.3), ("depth_m", 0.0, 0.05), ("speed_m_s", 1e-3, 0.15),
+                             ("tilt_deg", 0.0, 80.0)):
+            r = getattr(self, name)
+            need(len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi, name,
+                 f"(low, high) with {lo} <= low <= high <= {hi}")
         need(0.0 <= self.tilt_azimuth_deg <= 180.0, "tilt_azimuth_deg", "in [0, 180]")
         need(0.0 < self.approach_m <= 0.2, "approach_m", "in (0, 0.2] m")
         need(self.poses >= 2, "poses", ">= 2")
@@ -310,19 +305,17 @@ class StrokeSampler:
         return kind, stroke, params
 
     def _tool_track(self, stroke: Stroke) -> tuple[np.ndarray, np.ndarray]:
-        """Check the stroke with the robot stack; the tool poses at k * dt from the chosen source."""
+        """Check the stroke with the robot stack; the tool poses at k * dt from the chosen source.
+        -> (tips [L, 3] m, unit axes [L, 3])."""
         checked = check_stroke(stroke, self.plan_config)
         if self.tool_path == "stroke":
-            steps = max(1, math.ceil(stroke.duration_s / self.dt - 1e-9))
-            return stroke.at(np.minimum(np.arange(steps + 1) * self.dt, stroke.duration_s))
-        rows = checked.segment("stroke")
-        t = checked.t[rows] - checked.t[rows][0]
-        tips, axes = checked.tool_tip_head[rows], checked.tool_axis_head[rows]
-        steps = max(1, math.ceil(t[-1] / self.dt - 1e-9))
-        tk = np.minimum(np.arange(steps + 1) * self.dt, t[-1])
-        tip = np.stack([np.interp(tk, t, tips[:, i]) for i in range(3)], axis=-1)
-        axis = np.stack([np.interp(tk, t, axes[:, i]) for i in range(3)], axis=-1)
-        return tip, axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+            track = stroke.track
+        else:
+            rows = checked.segment("stroke")
+            track = ToolTrack(checked.t[rows] - checked.t[rows][0], checked.tool_tip_head[rows],
+                              checked.tool_axis_head[rows])
+        steps = max(1, math.ceil(track.stop / self.dt - 1e-9))
+        return track.at(np.minimum(np.arange(steps + 1) * self.dt, track.stop))
 
 
 # ------------------------------------------------------------------------------------------------ geometry
@@ -351,7 +344,7 @@ def _lean(normals: np.ndarray, tilt: float, azimuth: float) -> np.ndarray:
     that projection vanishes), turned by `azimuth` about the normal; every later pose takes the previous lean
     direction projected on its own tangent plane (discrete parallel transport). So the comb keeps its attitude
     to the path, as a hand holds it: re-aiming at +z at every pose would swing the lean half a turn where a
-    stroke crosses the crown, and the wrist with it (several-fold slower strokes under the jerk limits)."""
+    stroke crosses the crown, and the wrist with it."""
     out = np.empty_like(normals)
     d = _tangential(_UP, normals[0])
     if d is None:

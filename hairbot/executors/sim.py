@@ -1,9 +1,9 @@
 """`SimExecutor`: runs a checked joint trajectory in the coupled MuJoCo + Warp `HairScene`.
 
-The trajectory's samples (Ruckig's control rate) are interpolated to MuJoCo steps and sent as position
-targets to the arm's actuators; the hair follows the simulated comb. The hair's reaction force on the comb is
-checked against the safety layer's force limit at every step: a violation stops the arm where it is (its
-targets freeze) and the run ends as aborted, as the real executor would.
+The trajectory's samples (Ruckig's control rate, rad) are interpolated linearly (`hairbot.stroke.Track`) to
+MuJoCo steps and sent as position targets to the arm's actuators; the hair follows the simulated comb. The
+hair's reaction force on the comb is checked against the safety layer's force limit at every step: a violation
+stops the arm where it is (its targets freeze) and the run ends as aborted, as the real executor would.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from hairbot.executors.base import ExecutionError, ExecutionResult, Executor
 from hairbot.robot.plan import CheckedTrajectory
 from hairbot.robot.safety import SafetyConfig, check_hair_force
 from hairbot.scene.hair_scene import HairScene
+from hairbot.stroke import Track
 
 START_TOLERANCE_RAD = 1e-3
 """The scene's arm must already stand at the trajectory's first sample (no silent jumps)."""
@@ -43,6 +44,7 @@ class SimExecutor(Executor):
     def _run(self, checked: CheckedTrajectory) -> ExecutionResult:
         scene = self.scene
         t, q = checked.t, checked.q
+        joints = Track(t, q)
         gap = np.abs(scene.arm_qpos - q[0]).max()
         if gap > START_TOLERANCE_RAD:
             raise ExecutionError(
@@ -56,7 +58,7 @@ class SimExecutor(Executor):
         target = q[0]
         for k in range(steps):
             time = min((k + 1) * scene.dt, t[-1])
-            target = np.array([np.interp(time, t, q[:, j]) for j in range(q.shape[1])])
+            target = joints.at(time)
             scene.step(target)
             forces[k] = scene.tool_force()
             if self.on_step is not None:
