@@ -10,7 +10,7 @@ hairbot needs is derived from that one function, so the pieces cannot disagree:
 - `head_regions` labels points as scalp / face / eye / ear / neck, for root sampling and safety zones.
 
 Head frame: origin at the head centre, y forward (face), z up, x = y x z to the subject's RIGHT (right-handed;
-DESIGN.md's "x to the subject's left" would make the frame left-handed, which MuJoCo and Pinocchio cannot use).
+x to the subject's left would make the frame left-handed, which MuJoCo and Pinocchio cannot use).
 The mannequin is mirror-symmetric, so only names depend on it. Metres.
 """
 

@@ -6,10 +6,10 @@
 
 Each configuration runs the demo stroke; the timed steps start once the comb carries a load, so they measure
 combing, not resting hair (the warm-up runs the stroke up to there), or at `--from-step K` if later: a dataset
-rollout spends most of its steps with most of the hair moving (at step 150 of the demo stroke ~90 % of the
-paper-scale hair moves, against a few % when the comb first loads it); rows report the moving share, the
-share of contact particles that query and the share of strands with gravity (gravity scheduling cascades
-through dense hair: BENCHMARKS.md); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA
+rollout spends most of its steps with most of the hair moving (far more of it than when the comb first loads
+it); rows report the moving share, the share of contact particles that query and the share of strands with
+gravity (gravity scheduling cascades through dense hair: docs/perf-history.md, "The workload: how much of the
+hair moves"); what a whole dataset rollout costs: `tools/profile_rollout.py`. On CUDA
 it is timed with and without CUDA graph capture. Two steps are profiled per kernel (CUDA activity timing; on
 the CPU, wall time per launch). "min DRAM GB/s" divides the least memory traffic a step must make (every
 particle's state and rest data read and written once per substep) by the measured time: the distance to the

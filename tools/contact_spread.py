@@ -10,7 +10,7 @@ rest vertex lies farther than `--far-m` from the comb's centre line so far (the 
 step); strands with a rest vertex within 1 cm of that path; particles whose last substep moved them; strands
 with gravity on; strands asleep; the fastest particle and the largest displacement from rest. `--sim`
 overrides SimConfig fields (a JSON object), to compare contact and gravity settings on the same stroke
-(BENCHMARKS.md, "What spreads the comb's push").
+(docs/perf-history.md, "What spreads the comb's push").
 """
 
 from __future__ import annotations

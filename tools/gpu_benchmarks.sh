@@ -12,8 +12,8 @@
 # the hair moving, register caps compared; 300 s), `sim_variants` (the split sweep and full-width contact
 # cells against the defaults; 300 s), `sim_cells` (contact cell widths over batch sizes around
 # `contacts.CUDA_FULL_CELLS_FROM`, the hair moving; 300 s) and `rollout` (where a 32-world dataset unit's time goes;
-# 300 s) as one call each. On a cold Warp kernel cache the solver module compiles in ~20 s, MuJoCo Warp's
-# smooth dynamics in ~10 s.
+# 300 s) as one call each. On a cold Warp kernel cache the first steps also pay for compiling the solver
+# module and MuJoCo Warp's smooth dynamics.
 #
 # The device machine's Python has torch but none of the simulator's packages: carry them as wheels, e.g. in
 # this workplace `../shared/tools/gpu-wheels prepare ruckig==0.19.4 mink==1.3.0 qpsolvers daqp zarr==3.1.6

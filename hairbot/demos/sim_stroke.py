@@ -25,8 +25,8 @@ from hairbot.stroke import Stroke, scalp_stroke
 DEMO_STROKE_DIRECTIONS = (np.array([0.75, 0.55, 0.9]), np.array([0.75, -0.8, 0.45]))
 """Start and end of the demo stroke, as directions from the cranium centre: over the +x side, front to back."""
 DEFAULT_SETTLE_S = 2.0
-"""Time the default run goes on after the stroke: cpu-small's combed strands fall back within about 2 s (1 s
-after the stroke some still stand off the head; they creep on by millimetres afterwards)."""
+"""Time the default run goes on after the stroke, s: long enough for cpu-small's combed strands to fall back to
+rest."""
 MOVED_M = 0.005
 """A strand whose farthest vertex moved more than this "moved" (summary's strands_moved_over_5mm, the picture's
 highlight)."""

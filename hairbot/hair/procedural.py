@@ -25,7 +25,7 @@ with equal chords (uniform rest lengths) and a final push catches what the resam
 
 Guarantees (tested): roots in `HeadRegion.SCALP`, every other vertex outside the head (sdf >= min(standoff,
 0.5 x its arc distance from the root), `clearance`), no vertex in the face guard, same seed -> same strands.
-Head frame (DESIGN.md): x lateral, y toward the face, z up, metres.
+Head frame (`hairbot.head`): x lateral, y toward the face, z up, metres.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The `Strands` container: a hairstyle as fixed-length polylines in the head frame, and the geometry on them.
 
-positions is float32 [S, N, 3] in metres, head frame (DESIGN.md), vertex 0 of every strand the root on the
+positions is float32 [S, N, 3] in metres, head frame (`hairbot.head`), vertex 0 of every strand the root on the
 scalp. Every `Strands` is valid by construction: finite, at least two vertices, no degenerate segment.
 
 Preprocessing follows the paper's appendix ("More Details on Simulation"): hairstyles of 10K strands x 100

@@ -62,8 +62,8 @@ class BatchedHairScene:
         mujoco.mj_resetDataKeyframe(self.mj_model, mj_data, key)
         mujoco.mj_forward(self.mj_model, mj_data)
         # The worlds replay trajectories the robot stack checked (`hairbot.robot.safety` keeps the arm off the
-        # head, stand and table), so MuJoCo's contact pipeline only costs: its collision kernels took ~3 min
-        # to compile on an H100 and there are no contacts to find.
+        # head, stand and table), so MuJoCo's contact pipeline only costs: its collision kernels are slow to
+        # compile and there are no contacts to find.
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.arm_qpos_adr = np.array([self.mj_model.joint(j).qposadr[0] for j in ARM_JOINTS])
         if self.mj_model.nu != len(ARM_JOINTS):  # step() writes the arm targets as the whole control vector

@@ -7,8 +7,8 @@ voxels of about 5 mm. Here `HairState.orientation` holds unit vectors with a can
 Grid box (`GridConfig` defaults): 64 x 64 x 128 voxels of 5.25 mm, min corner (-0.168, -0.184, -0.50) m, so it
 spans x in [-0.168, 0.168], y in [-0.184, 0.152], z in [-0.50, 0.172] m (head frame). The mannequin occupies
 x in [-0.093, 0.093], y in [-0.114, 0.125], z in [-0.183, 0.117]; the box holds every vertex of all 17
-procedural hairstyles (they reach x +-0.156, y -0.181..0.152, z -0.496..0.167). At 5 mm a 64 x 64 x 128 box
-(32 x 32 x 64 cm) cannot: the paper's "about 5 mm" voxel is taken as 5.25 mm so that it can.
+procedural hairstyles. At 5 mm a 64 x 64 x 128 box (32 x 32 x 64 cm) cannot: the paper's "about 5 mm" voxel
+is taken as 5.25 mm so that it can.
 Voxel (i, j, k) covers origin + [i, i+1) x [j, j+1) x [k, k+1) voxels; its centre is origin + (idx + 0.5) * voxel.
 
 Orientation is a line, not an arrow (v and -v are the same). Canonical sign, applied everywhere a unit

@@ -158,7 +158,7 @@ def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 6
     computed on `device`).
 
     Expanded into matrix products over (point, pose) pairs, |p - a - t s|^2 = |p|^2 - 2 p.a + |a|^2
-    - 2 t (p - a).s + t^2 |s|^2: the dataset filters ask this of ~10^5 strand vertices per transition."""
+    - 2 t (p - a).s + t^2 |s|^2: the dataset filters ask this of every strand vertex of a transition."""
     tips, axes = key_poses(stroke, num_poses)
     return distance_to_tool_poses(points, tips, axes, tool_length_m, device)
 

@@ -53,9 +53,8 @@ def sample_strand_points(
     positions: np.ndarray, count: int, seed: Seed = 0, spacing_m: float = DENSE_SPACING_M
 ) -> tuple[np.ndarray, np.ndarray]:
     """`downsample_points(*strands_to_points(positions, spacing_m), count, seed)`, bit for bit, without building
-    the dense cloud: the subset is drawn over the dense points' indices and only its points are made. A
-    paper-scale state densifies to ~800K points for the 50K kept (150 ms a state on a 2-core CPU, 8 % of a
-    GPU dataset unit's time)."""
+    the dense cloud: the subset is drawn over the dense points' indices and only its points are made (a
+    paper-scale state densifies to many times the 50K points kept)."""
     segments = _DenseSegments(positions, spacing_m)
     pick = _subset(segments.total, count, seed)
     return segments.points(np.arange(segments.total) if pick is None else pick)

@@ -9,8 +9,8 @@ of a set of lines; averaging raw vectors would cancel t and -t), stored with the
 Two implementations with the same answers: `voxelize_points` (numpy, float64, one state, `numpy.linalg.eigh`:
 the reference) and `voxelize_points_torch` (torch, batched [B, P, 3], scatter-add of the six tensor entries and
 a closed-form principal axis of each occupied voxel's tensor, `principal_axis`, on any device). Not
-`torch.linalg.eigh`: on CUDA its batched solver asks for workspace growing with the batch (533 GiB for a
-48-state batch on an H100) or fails inside cuSOLVER.
+`torch.linalg.eigh`: on CUDA its batched solver asks for workspace growing with the batch or fails inside
+cuSOLVER.
 """
 
 from __future__ import annotations
