@@ -62,7 +62,7 @@ def main() -> None:
     if args.out is not None and args.out.exists():
         parser.error(f"--out {args.out} exists: a resumed dataset would time only its missing shards")
     styles = parse_styles(args.styles)
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
 
     overrides = {k: v for k, v in (("worlds", args.worlds), ("strokes_per_world", args.strokes_per_world),
                                    ("strands", args.strands), ("vertices", args.vertices)) if v is not None}

@@ -85,7 +85,7 @@ def main() -> None:
     parser.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100/H200)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     wp.init()
     modules = kernel_modules(args.module)
     if not modules:

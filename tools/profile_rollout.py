@@ -46,7 +46,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.every < 1:
         parser.error("--every must be >= 1")
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
 
     overrides = {"strokes_per_world": 1, **{k: v for k, v in (("worlds", args.worlds), ("strands", args.strands),
                                                              ("vertices", args.vertices)) if v is not None}}
