@@ -3,7 +3,13 @@
 from hairbot.hair.io import load_hair, save_hair
 from hairbot.hair.procedural import HairstyleConfig, generate_hairstyle
 from hairbot.hair.strands import InvalidStrands, Strands, preprocess
-from hairbot.hair.styles import STYLE_NAMES, TRAIN_STYLES, UNSEEN_STYLES, make_hairstyle, style_config
+from hairbot.hair.styles import (
+    STYLE_NAMES,
+    TRAIN_STYLES,
+    UNSEEN_STYLES,
+    make_hairstyle,
+    style_config,
+)
 
 __all__ = [
     "STYLE_NAMES",

@@ -26,8 +26,8 @@ import cv2
 import numpy as np
 
 from hairbot.errors import ConfigError
-from hairbot.hair.strands import Strands
 from hairbot.files import save_png  # noqa: F401  (re-exported: the renders are saved with it)
+from hairbot.hair.strands import Strands
 from hairbot.head import default_head
 from hairbot.stroke import TOOL_LENGTH_M, TOOL_RADIUS_M
 
