@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairbot.head import EYE_CENTERS, HeadRegion, default_head, head_regions, mannequin_implicit
+from hairbot.head import (
+    EYE_CENTERS,
+    HeadRegion,
+    default_head,
+    head_regions,
+    mannequin_implicit,
+)
 
 
 def test_size_matches_the_paper_mannequin():

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-import _reference_metrics as ref
 from hairbot.metrics import (
     MetricError,
     MetricsConfig,
@@ -21,8 +20,9 @@ from hairbot.metrics import (
     segment_distances,
     summary,
 )
-from hairbot.state import Segments, SegmentConfig, distance_to_tool_path
+from hairbot.state import SegmentConfig, Segments, distance_to_tool_path
 from hairbot.stroke import Stroke
+from tests import _reference_metrics as ref
 
 
 def lattice(n: int = 6, spacing: float = 0.01) -> np.ndarray:

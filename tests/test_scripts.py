@@ -34,12 +34,12 @@ RUNS: dict[str, list[str]] = {
 ENV = {"tools/compare_sim_gpu.sh": {"STEPS": "this_tests"}}
 
 ELSEWHERE = {
-    "tools/bench_sim.py": "tests/test_sim_solver.py",
-    "tools/bench_ik.py": "tests/test_robot_ik.py",
-    "tools/bench_datagen.py": "tests/test_data_generate.py",
-    "tools/profile_rollout.py": "tests/test_data_generate.py",
-    "tools/replay_world.py": "tests/test_data_generate.py",
-    "tools/cuda_kernel_resources.py": "tests/test_cuda_resources.py",
+    "tools/bench_sim.py": "tests/sim/test_tools.py",
+    "tools/bench_ik.py": "tests/robot/test_ik.py",
+    "tools/bench_datagen.py": "tests/data/test_generate.py",
+    "tools/profile_rollout.py": "tests/data/test_generate.py",
+    "tools/replay_world.py": "tests/data/test_generate.py",
+    "tools/cuda_kernel_resources.py": "tests/sim/test_cuda_resources.py",
     "scenes/stroke_demo.py": "tests/test_scene_scripts.py",
 }
 """Scripts run (with checks of what they write) by another test file."""

@@ -13,7 +13,15 @@ from hairbot.errors import HairbotError, HairFileError
 from hairbot.state import GridConfig, HairState, voxelize_strands
 from hairbot.stroke import Stroke
 from hairbot.viz import (
-    LEGEND_BACKGROUND, ONLY_A, ONLY_B, SAME_GREY, TURNED, VIEWS, render_comparison, render_motion, render_state,
+    LEGEND_BACKGROUND,
+    ONLY_A,
+    ONLY_B,
+    SAME_GREY,
+    TURNED,
+    VIEWS,
+    render_comparison,
+    render_motion,
+    render_state,
     save_png,
 )
 

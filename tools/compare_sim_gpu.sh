@@ -26,7 +26,7 @@ steps=" ${STEPS:-this_sim other_sim other_tests metrics this_tests} "
 read -r -a worlds <<<"${WORLDS:-1 32}"
 read -r -a sim_args <<<"${SIM_ARGS:-}"
 sim=(tools/bench_sim.py --device cuda:0 --preset paper --worlds "${worlds[@]}" --steps 10 "${sim_args[@]}")
-tests=(-m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py)
+tests=(-m pytest -q -p no:cacheprovider -m cuda tests)
 limit=${SIM_LIMIT:-180}
 step this_sim "$limit" "$py" "${sim[@]}" --json "$out/this_sim.json"
 cd "$other"

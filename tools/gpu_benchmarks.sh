@@ -32,8 +32,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/gpu_steps.sh"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >"$out/gpu.txt" 2>&1
 step sim 120 "$py" tools/bench_sim.py --device "$device" --preset paper --worlds 1 8 32 --steps 10 \
     --json "$out/bench_sim.json"
-step cuda_tests 90 "$py" -m pytest -q -p no:cacheprovider -m cuda tests/test_sim_solver.py tests/test_state.py \
-    tests/test_metrics.py tests/test_motion.py
+step cuda_tests 90 "$py" -m pytest -q -p no:cacheprovider -m cuda tests
 step metrics 60 "$py" tools/bench_metrics.py --device "${device%%:*}" --warmup 1 --repeats 5 \
     --json "$out/bench_metrics.json"
 step scene 120 "$py" tools/bench_scene.py --device "$device" --worlds 1 8 32 --steps 50 --json "$out/bench_scene.json"

@@ -1,6 +1,6 @@
 """Forward kinematics and Jacobians of the UFactory 850: Pinocchio (from the URDF) and the batched DH formula.
 
-Three implementations agree (tests/test_robot_models.py, < 1e-9 m): MuJoCo on the MJCF (what the IK steps
+Three implementations agree (tests/robot/test_models.py, < 1e-9 m): MuJoCo on the MJCF (what the IK steps
 with), Pinocchio on the URDF (`ArmKinematics`, the reference for Jacobians: tests compare it to finite
 differences and to MuJoCo's `mj_jacSite`), and `dh_link_poses` (numpy, batched over samples; the safety layer
 runs it on whole trajectories at once).

@@ -1,7 +1,7 @@
 """UFactory 850 constants: every number the robot models and the controllers use, with its source.
 
 `models/uf850/uf850.xml` (MJCF) and `models/uf850/uf850.urdf` are written from these numbers, and
-`tests/test_robot_models.py` checks both compiled models against them (joint origins, axes, limits, masses,
+`tests/robot/test_models.py` checks both compiled models against them (joint origins, axes, limits, masses,
 inertias) and their forward kinematics against the DH formula here.
 
 Sources
@@ -22,7 +22,7 @@ Conventions
 -----------
 The DH table and the URDF joint origins describe the same chain: with the DH angle offsets (joint 2 and 3:
 +90 deg) the DH frames coincide with the URDF/MJCF link frames, so a joint angle means the same physical pose in
-the DH formula, the URDF, the MJCF and the SDK (`tests/test_robot_models.py` checks this to 1e-9). The ROS yaml
+the DH formula, the URDF, the MJCF and the SDK (`tests/robot/test_models.py` checks this to 1e-9). The ROS yaml
 rounds pi/2 to 1.5708 and pi to 3.1416; we use the exact values (the rounding would tilt the flange by about
 0.001 deg). At q = 0 the arm is folded: upper arm vertical, forearm pointing down, flange at
 (150, 0, 238) mm in the base frame, facing down.

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from hairbot.data.strokes import (
-    HairFlow, StrokeRejected, StrokeSampler, StrokeSamplerConfig, StrokeSamplingError, check_stroke,
+    HairFlow,
+    StrokeRejected,
+    StrokeSampler,
+    StrokeSamplerConfig,
+    StrokeSamplingError,
+    check_stroke,
 )
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import make_hairstyle

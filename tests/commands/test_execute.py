@@ -9,8 +9,8 @@ import pytest
 
 from hairbot import cli
 from hairbot.commands import execute as execute_cmd
-from hairbot.robot import uf850_constants as uf850
 from hairbot.executors import XArmConfig, XArmExecutor
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.model import REPO_ROOT, default_robot
 from hairbot.stroke import Stroke
 
@@ -95,7 +95,7 @@ class _Clock:
 
 
 def _fake_arm(monkeypatch, checked_start):
-    from test_robot_executors import FakeXArm  # tests/ is on sys.path under pytest's default import mode
+    from tests.executors.fake_xarm import FakeXArm
 
     fake = FakeXArm(angles_rad=checked_start)
     clock = _Clock()

@@ -10,7 +10,13 @@ from hairbot.head import EYE_CENTERS, EYE_RADIUS, default_head
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.model import REPO_ROOT, default_robot
 from hairbot.robot.plan import PlanConfig, plan_stroke
-from hairbot.robot.safety import SafetyConfig, arm_geometry, check_hair_force, check_trajectory, head_distance
+from hairbot.robot.safety import (
+    SafetyConfig,
+    arm_geometry,
+    check_hair_force,
+    check_trajectory,
+    head_distance,
+)
 from hairbot.stroke import Stroke
 
 EXAMPLE = REPO_ROOT / "scenes" / "strokes" / "example_stroke.json"

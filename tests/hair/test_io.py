@@ -14,7 +14,12 @@ import numpy as np
 import pytest
 
 from hairbot.errors import ConfigError, HairFileError
-from hairbot.hair.io import Y_UP_TO_HEAD_AXES, load_hair, save_hair, similarity_transform
+from hairbot.hair.io import (
+    Y_UP_TO_HEAD_AXES,
+    load_hair,
+    save_hair,
+    similarity_transform,
+)
 from hairbot.hair.strands import Strands
 
 

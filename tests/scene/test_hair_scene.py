@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hairbot.hair.styles import make_hairstyle
-from hairbot.robot import SafetyConfig, plan_stroke
 from hairbot.executors import ExecutionError
 from hairbot.executors.sim import SimExecutor
+from hairbot.hair.styles import make_hairstyle
+from hairbot.robot import SafetyConfig, plan_stroke
 from hairbot.scene import HairScene
 from hairbot.sim import SimConfig, checks
 from hairbot.stroke import scalp_stroke

@@ -13,8 +13,14 @@ from hairbot.head import models_dir
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.kinematics import ArmKinematics, tool_tip_and_axis
 from hairbot.robot.model import (
-    RobotModel, SceneLayoutConfig, capture_mujoco_warnings, combing_scene_path, combing_scene_xml, comb_mjcf_path,
-    uf850_mjcf_path, uf850_urdf_path,
+    RobotModel,
+    SceneLayoutConfig,
+    capture_mujoco_warnings,
+    comb_mjcf_path,
+    combing_scene_path,
+    combing_scene_xml,
+    uf850_mjcf_path,
+    uf850_urdf_path,
 )
 from hairbot.stroke import TOOL_LENGTH_M, TOOL_RADIUS_M
 

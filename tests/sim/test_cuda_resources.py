@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import warp as wp
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "cuda_kernel_resources.py"
+TOOL = Path(__file__).resolve().parents[2] / "tools" / "cuda_kernel_resources.py"
 
 
 def load_tool():

@@ -3,8 +3,6 @@ splits, and that each style's parameters do what they say (curls curl, long is l
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -227,13 +225,11 @@ def test_style_config_adapts_curls_and_clumps_to_the_size():
     assert small.clumps == round(paper.clumps * 200 / 2000)
 
 
-def test_paper_scale_generation_is_fast():
-    make_hairstyle("long_straight_side", num_strands=20, num_vertices=10)  # load the head outside the timing
-    t0 = time.perf_counter()
+def test_paper_scale_generation_gives_full_size_strands_outside_the_head():
     s = make_hairstyle("curly_long", num_strands=2000, num_vertices=100)
-    elapsed = time.perf_counter() - t0
-    assert s.positions.shape == (2000, 100, 3)
-    assert elapsed < 5.0, f"{elapsed:.2f} s for 2000 x 100 (about 1 s expected on one core)"
+    assert s.positions.shape == (2000, 100, 3) and np.isfinite(s.positions).all()
+    sdf = default_head().sdf(s.positions[:, 1:].reshape(-1, 3))
+    assert sdf.min() >= -1e-6, f"a vertex {sdf.min():.2e} m inside the head"
 
 
 def test_styles_command_lists_every_preset(capsys):

@@ -7,7 +7,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from hairbot.errors import HairbotError
-from hairbot.hair.strands import InvalidStrands, Strands, farthest_point_indices, menger_curvature, preprocess
+from hairbot.hair.strands import (
+    InvalidStrands,
+    Strands,
+    farthest_point_indices,
+    menger_curvature,
+    preprocess,
+)
 from hairbot.head import HeadRegion, default_head
 
 

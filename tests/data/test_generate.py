@@ -15,7 +15,14 @@ import pytest
 
 from hairbot.cli import main as cli
 from hairbot.data import (
-    FILTERS, Shard, dataset_info, generate_dataset, generate_unit, preset_config, read_manifest, work_units,
+    FILTERS,
+    Shard,
+    dataset_info,
+    generate_dataset,
+    generate_unit,
+    preset_config,
+    read_manifest,
+    work_units,
 )
 from hairbot.data.store import REPORT, complete_shards
 from hairbot.errors import ConfigError
@@ -23,7 +30,7 @@ from hairbot.sim import checks
 from hairbot.state.motion import distance_to_tool_path
 from hairbot.stroke import Stroke
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 STYLES = ("long_straight_middle", "pixie")
 TINY = {  # 2 styles x 4 strokes in 2 worlds x 2 strokes in a row; a fast, coarse solver
     "strands": 60, "vertices": 16, "worlds": 2, "strokes_per_world": 2, "segments": 3, "max_span": 3,

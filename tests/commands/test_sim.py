@@ -35,7 +35,12 @@ def test_hairbot_sim_writes_strands_renders_and_checks(tmp_path):
 
 
 def test_default_steps_run_the_whole_stroke_and_let_the_hair_settle():
-    from hairbot.demos.sim_stroke import DEFAULT_SETTLE_S, DemoConfig, demo_steps, demo_stroke
+    from hairbot.demos.sim_stroke import (
+        DEFAULT_SETTLE_S,
+        DemoConfig,
+        demo_steps,
+        demo_stroke,
+    )
     from hairbot.head import default_head
 
     assert DemoConfig().steps is None
@@ -49,7 +54,12 @@ def test_default_steps_run_the_whole_stroke_and_let_the_hair_settle():
 def test_compare_picture_labels_before_and_after_and_draws_the_comb():
     """compare.png: a title, a label bar over each row, the comb's path and the comb in their colours, the
     moved strands highlighted, and a legend."""
-    from hairbot.demos.sim_stroke import _MOVED_COLOR, compare_image, demo_hair, demo_stroke
+    from hairbot.demos.sim_stroke import (
+        _MOVED_COLOR,
+        compare_image,
+        demo_hair,
+        demo_stroke,
+    )
     from hairbot.hair.render import PATH_COLOR, TOOL_COLOR
     from hairbot.head import default_head
 

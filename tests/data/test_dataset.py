@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from hairbot.data import DatasetError, Shard, StateDataset, TransitionDataset, make_loader, preset_config
+from hairbot.data import (
+    DatasetError,
+    Shard,
+    StateDataset,
+    TransitionDataset,
+    make_loader,
+    preset_config,
+)
 from hairbot.data.generate import generate_dataset
 from hairbot.data.store import complete_shards
 from hairbot.state.motion import MotionConfig

@@ -16,7 +16,7 @@ import pytest
 from hairbot import cli
 from hairbot.commands.execute import format_force, sim_report_line
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "scenes" / "strokes" / "example_stroke.json"
 HEAVY = ("warp", "torch", "mujoco", "cv2", "zarr", "hairbot.sim", "hairbot.scene", "hairbot.robot")
 

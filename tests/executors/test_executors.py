@@ -8,95 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from hairbot.errors import ConfigError, SafetyViolation
-from hairbot.executors import DryRunExecutor, ExecutionError, Executor, XArmConfig, XArmExecutor
 from hairbot.assets import REPO_ROOT
+from hairbot.errors import ConfigError, SafetyViolation
+from hairbot.executors import (
+    DryRunExecutor,
+    ExecutionError,
+    Executor,
+    XArmConfig,
+    XArmExecutor,
+)
 from hairbot.robot.plan import plan_stroke
 from hairbot.robot.safety import SafetyReport, _check
 from hairbot.robot.timing import JointTrajectory
 from hairbot.stroke import Stroke
-
-
-class FakeXArm:
-    """Records every call; `codes` maps a method name to a return code, or to a function of the call count."""
-
-    def __init__(self, angles_rad=None, codes=None, error_after_servo=None):
-        self.calls: list[tuple[str, tuple, dict]] = []
-        self.connected = False
-        self.error_code = 0
-        self.angles_rad = np.zeros(6) if angles_rad is None else np.asarray(angles_rad, float)
-        self.codes = codes or {}
-        self.error_after_servo = error_after_servo
-        self.servo_count = 0
-        self.clock = None
-        self.servo_times: list[float] = []
-
-    def _code(self, name):
-        code = self.codes.get(name, 0)
-        n = sum(1 for c in self.calls if c[0] == name)
-        return code(n) if callable(code) else code
-
-    def _record(self, name, *args, **kwargs):
-        code = self._code(name)  # n = the number of earlier calls of this method
-        self.calls.append((name, args, kwargs))
-        return code
-
-    def connect(self):
-        self.calls.append(("connect", (), {}))
-        self.connected = True
-
-    def disconnect(self):
-        self.calls.append(("disconnect", (), {}))
-        self.connected = False
-
-    def clean_error(self):
-        return self._record("clean_error")
-
-    def clean_warn(self):
-        return self._record("clean_warn")
-
-    def motion_enable(self, enable=True, servo_id=None):
-        return self._record("motion_enable", enable=enable)
-
-    def set_mode(self, mode=0):
-        return self._record("set_mode", mode)
-
-    def set_state(self, state=0):
-        return self._record("set_state", state)
-
-    def get_servo_angle(self, servo_id=None, is_radian=None):
-        code = self._record("get_servo_angle", is_radian=is_radian)
-        a = self.angles_rad if is_radian else np.degrees(self.angles_rad)
-        return code, list(a) + [0.0]  # the SDK pads to 7 axes
-
-    def set_servo_angle_j(self, angles, speed=None, mvacc=None, mvtime=None, is_radian=None):
-        code = self._record("set_servo_angle_j", list(angles), is_radian=is_radian)
-        self.servo_count += 1
-        if self.clock is not None:
-            self.servo_times.append(self.clock())
-        if self.error_after_servo is not None and self.servo_count >= self.error_after_servo:
-            self.error_code = 31  # e.g. a collision detected by the controller
-        return code
-
-    def set_servo_angle(self, servo_id=None, angle=None, speed=None, mvacc=None, is_radian=None, wait=False):
-        return self._record("set_servo_angle", angle=list(angle), speed=speed, mvacc=mvacc, is_radian=is_radian,
-                            wait=wait)
-
-    def names(self):
-        return [c[0] for c in self.calls]
-
-
-class FakeClock:
-    def __init__(self):
-        self.now = 0.0
-        self.slept = 0.0
-
-    def __call__(self):
-        return self.now
-
-    def sleep(self, dt):
-        self.now += dt
-        self.slept += dt
+from tests.executors.fake_xarm import FakeClock, FakeXArm
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
 from hairbot.sim import HairSolver, SimConfig, checks
-from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.rollout import run_stroke
 from hairbot.stroke import Stroke
 

@@ -6,9 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from _reference_metrics import motion_map as reference_motion_map
-from hairbot.state import GridConfig, MotionConfig, distance_to_tool_path, key_poses, motion_map, motion_map_from_poses
+from hairbot.state import (
+    GridConfig,
+    MotionConfig,
+    distance_to_tool_path,
+    key_poses,
+    motion_map,
+    motion_map_from_poses,
+)
 from hairbot.stroke import Stroke
+from tests._reference_metrics import motion_map as reference_motion_map
 
 # Binary-exact sizes (voxel 2^-7 m), so a voxel exactly 3 voxels from the line tests the boundary exactly.
 VOXEL = 2.0**-7

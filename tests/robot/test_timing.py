@@ -5,12 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hairbot.assets import REPO_ROOT
 from hairbot.errors import ConfigError
 from hairbot.robot import uf850_constants as uf850
-from hairbot.assets import REPO_ROOT
 from hairbot.robot.plan import plan_stroke
 from hairbot.robot.timing import (
-    JointLimits, TimingConfig, TimingError, concatenate, move_at_rest, ruckig_through_states, time_path,
+    JointLimits,
+    TimingConfig,
+    TimingError,
+    concatenate,
+    move_at_rest,
+    ruckig_through_states,
+    time_path,
     verify_limits,
 )
 from hairbot.stroke import Stroke

@@ -1,0 +1,1 @@
+"""Tests of the hairbot command line (hairbot.cli, hairbot.commands)."""
