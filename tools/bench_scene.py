@@ -23,12 +23,12 @@ from hairbot.robot import plan_stroke
 from hairbot.scene import HairScene
 from hairbot.scene.batched import BatchedHairScene
 from hairbot.sim.config import PRESET_SIZES
-from hairbot.stroke import scalp_stroke
+from hairbot.stroke import Track, scalp_stroke
 
 
 def targets(plan, t: float) -> np.ndarray:
-    t = min(t, plan.t[-1])
-    return np.array([np.interp(t, plan.t, plan.q[:, j]) for j in range(6)])
+    """The plan's joint targets at time t, s (its last sample after it ends)."""
+    return Track(plan.t, plan.q).at(t)
 
 
 def main() -> None:

@@ -11,9 +11,16 @@ from pathlib import Path
 import numpy as np
 
 from hairbot.errors import ConfigError, require
-from hairbot.hair.render import add_title, draw_path, label, render_strands, save_png, tile
+from hairbot.hair.render import (
+    add_title,
+    draw_path,
+    label,
+    render_strands,
+    save_png,
+    tile,
+)
 from hairbot.hair.styles import make_hairstyle
-from hairbot.stroke import scalp_stroke
+from hairbot.stroke import Track, scalp_stroke
 
 MOVED_M = 0.005
 """strands_moved_over_5mm: strands whose farthest vertex moved more than this."""
@@ -76,11 +83,11 @@ def run_batched_demo(cfg: BatchedDemoConfig, out: Path) -> dict:
     plans = plan_random_strokes(scene.solver.head, q0, cfg.worlds, rng)
     duration = max(p.t[-1] for p in plans)
     steps = int(np.ceil(duration / scene.dt))
+    joint_tracks = [Track(p.t, p.q) for p in plans]
     start = time.perf_counter()
     for k in tqdm(range(steps), desc=f"{cfg.worlds} worlds", unit="step", disable=not cfg.progress, file=sys.stderr):
         t = (k + 1) * scene.dt
-        targets = np.stack([[np.interp(min(t, p.t[-1]), p.t, p.q[:, j]) for j in range(6)] for p in plans])
-        scene.step(targets)
+        scene.step(np.stack([track.at(t) for track in joint_tracks]))
     wall = time.perf_counter() - start
     final = scene.hair_positions()
     moved = np.linalg.norm(final - hair.positions[None], axis=-1).max(-1)
