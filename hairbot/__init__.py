@@ -17,29 +17,45 @@ __version__ = "0.1.0"
 
 _WHERE = {
     # errors
-    "HairbotError": "hairbot.errors", "ConfigError": "hairbot.errors", "HairFileError": "hairbot.errors",
-    "ModelError": "hairbot.errors", "SafetyViolation": "hairbot.errors", "SimulationDiverged": "hairbot.errors",
+    "HairbotError": "hairbot.errors",
+    "ConfigError": "hairbot.errors",
+    "HairFileError": "hairbot.errors",
+    "ModelError": "hairbot.errors",
+    "SafetyViolation": "hairbot.errors",
+    "SimulationDiverged": "hairbot.errors",
     "UnreachablePose": "hairbot.errors",
     # head, strokes, hair
-    "HeadModel": "hairbot.head", "default_head": "hairbot.head",
+    "HeadModel": "hairbot.head",
+    "default_head": "hairbot.head",
     "Stroke": "hairbot.stroke",
-    "Strands": "hairbot.hair.strands", "make_hairstyle": "hairbot.hair.styles", "load_hair": "hairbot.hair.io",
+    "Strands": "hairbot.hair.strands",
+    "make_hairstyle": "hairbot.hair.styles",
+    "load_hair": "hairbot.hair.io",
     "save_hair": "hairbot.hair.io",
     # simulator
-    "HairSolver": "hairbot.sim.solver", "SimConfig": "hairbot.sim.config",
+    "HairSolver": "hairbot.sim.solver",
+    "SimConfig": "hairbot.sim.config",
     # state and metrics
-    "GridConfig": "hairbot.state.grid", "HairState": "hairbot.state.grid",
-    "voxelize_strands": "hairbot.state.voxelize", "cd_point": "hairbot.metrics", "err_ori": "hairbot.metrics",
+    "GridConfig": "hairbot.state.grid",
+    "HairState": "hairbot.state.grid",
+    "voxelize_strands": "hairbot.state.voxelize",
+    "cd_point": "hairbot.metrics",
+    "err_ori": "hairbot.metrics",
     "cd_strand": "hairbot.metrics",
     # scene
-    "HairScene": "hairbot.scene.hair_scene", "BatchedHairScene": "hairbot.scene.batched",
+    "HairScene": "hairbot.scene.hair_scene",
+    "BatchedHairScene": "hairbot.scene.batched",
     # robot planning
-    "RobotModel": "hairbot.robot.model", "PlanConfig": "hairbot.robot.plan",
-    "CheckedTrajectory": "hairbot.robot.plan", "plan_stroke": "hairbot.robot.plan",
+    "RobotModel": "hairbot.robot.model",
+    "PlanConfig": "hairbot.robot.plan",
+    "CheckedTrajectory": "hairbot.robot.plan",
+    "plan_stroke": "hairbot.robot.plan",
     "SafetyConfig": "hairbot.robot.safety",
     # executors
-    "DryRunExecutor": "hairbot.executors.base", "SimExecutor": "hairbot.executors.sim",
-    "XArmConfig": "hairbot.executors.xarm", "XArmExecutor": "hairbot.executors.xarm",
+    "DryRunExecutor": "hairbot.executors.base",
+    "SimExecutor": "hairbot.executors.sim",
+    "XArmConfig": "hairbot.executors.xarm",
+    "XArmExecutor": "hairbot.executors.xarm",
 }
 
 __all__ = list(_WHERE)

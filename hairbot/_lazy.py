@@ -26,9 +26,7 @@ def lazy_exports(
             module = where[name]
         elif name in deprecated:
             module = deprecated[name]
-            warnings.warn(
-                f"{package}.{name} moved: import it from {resolve(module)}", DeprecationWarning, stacklevel=2
-            )
+            warnings.warn(f"{package}.{name} moved: import it from {resolve(module)}", DeprecationWarning, stacklevel=2)
         else:
             raise AttributeError(f"module {package!r} has no attribute {name!r}; public names: {sorted(where)}")
         value = getattr(importlib.import_module(resolve(module)), name)

@@ -65,8 +65,15 @@ T_FLANGE_TIP.setflags(write=False)
 ENV_GEOMS = ("table", "head_collision", "head_stand")
 """Static scene geoms the arm must not touch (IK collision avoidance pairs them with the arm's geoms)."""
 IK_ROBOT_GEOMS = (
-    "link3_elbow_collision", "link3_collision", "link3_forearm_collision", "link4_collision", "link5_collision",
-    "link5_neck_collision", "link6_collision", "comb_adapter", "d405_housing",
+    "link3_elbow_collision",
+    "link3_collision",
+    "link3_forearm_collision",
+    "link4_collision",
+    "link5_collision",
+    "link5_neck_collision",
+    "link6_collision",
+    "comb_adapter",
+    "d405_housing",
 )
 """Robot collision geoms checked against `ENV_GEOMS` by the IK. The comb shaft is not among them: its tip touches
 the scalp by design; the safety layer checks the shaft against the head's signed distance instead."""
@@ -200,12 +207,12 @@ def _environment_xml(layout: SceneLayoutConfig) -> str:
       directional="true" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="groundplane" contype="0"
       conaffinity="0"/>
-    <geom name="table" class="scene" type="box" size="{tx:.6g} {ty:.6g} 0.02" pos="{base[0] + 0.25:.6g} {base[1]:.6g} -0.02"
-      material="table"/>
+    <geom name="table" class="scene" type="box" size="{tx:.6g} {ty:.6g} 0.02"
+      pos="{base[0] + 0.25:.6g} {base[1]:.6g} -0.02" material="table"/>
     <geom name="head_stand" class="scene" type="cylinder" size="{layout.stand_radius_m:.6g}"
       fromto="{_fmt(stand_bottom)} {_fmt(stand_top)}" material="stand"/>
-    <geom name="head_stand_foot" class="scene" type="cylinder" size="0.08 0.006" pos="{_fmt(stand_bottom + [0, 0, 0.006])}"
-      material="stand"/>
+    <geom name="head_stand_foot" class="scene" type="cylinder" size="0.08 0.006"
+      pos="{_fmt(stand_bottom + [0, 0, 0.006])}" material="stand"/>
     <body name="{HEAD_BODY}" pos="{_fmt(head)}" quat="{quat}">
       <!-- The head frame: origin at the head centre, x = subject's right, y = face, z = up. Static collider:
            MuJoCo collides with the mesh's convex hull; hairbot.head's signed distance field is exact. -->
@@ -215,9 +222,10 @@ def _environment_xml(layout: SceneLayoutConfig) -> str:
     </body>
     <frame name="arm_mount" pos="{_fmt(base)}"/>
     <camera name="front" pos="{_fmt(front)}" xyaxes="{_look_at_xyaxes(front, aim)}" fovy="40"/>
-    <camera name="side" pos="{_fmt(side)}" xyaxes="{_look_at_xyaxes(side, aim + np.array([-0.1, 0, 0.1]))}" fovy="55"/>
-    <camera name="overview" pos="{_fmt(overview)}" xyaxes="{_look_at_xyaxes(overview, (head + base) / 2 + np.array([0, 0, 0.2]))}"
-      fovy="60"/>
+    <camera name="side" pos="{_fmt(side)}" xyaxes="{_look_at_xyaxes(side, aim + np.array([-0.1, 0, 0.1]))}"
+      fovy="55"/>
+    <camera name="overview" pos="{_fmt(overview)}"
+      xyaxes="{_look_at_xyaxes(overview, (head + base) / 2 + np.array([0, 0, 0.2]))}" fovy="60"/>
   </worldbody>
 </mujoco>
 """

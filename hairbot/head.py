@@ -44,7 +44,8 @@ BLEND_M = 0.018
 """Smooth-union blend width: wide enough that the junctions have no creases the hair could snag on."""
 
 EYE_CENTERS = np.array([[0.032, 0.086, 0.010], [-0.032, 0.086, 0.010]])
-"""Eye centres (subject's right at +x, left at -x), just under the face surface; the safety layer keeps out of spheres around them."""
+"""Eye centres (subject's right at +x, left at -x), just under the face surface, m; the safety layer keeps out
+of spheres around them."""
 EYE_RADIUS = 0.018
 
 
@@ -167,10 +168,18 @@ class HeadModel:
 
     def save(self, path: str | Path) -> None:
         # float16 keeps ~0.05 mm near the surface, where the solver needs it (relative precision).
-        atomic_write(path, lambda f: np.savez_compressed(
-            f, sdf_grid=self.sdf_grid.astype(np.float16), origin=self.origin, voxel=np.float64(self.voxel),
-            vertices=self.vertices, faces=self.faces, vertex_regions=self.vertex_regions,
-        ))
+        atomic_write(
+            path,
+            lambda f: np.savez_compressed(
+                f,
+                sdf_grid=self.sdf_grid.astype(np.float16),
+                origin=self.origin,
+                voxel=np.float64(self.voxel),
+                vertices=self.vertices,
+                faces=self.faces,
+                vertex_regions=self.vertex_regions,
+            ),
+        )
 
     def sdf(self, points: np.ndarray) -> np.ndarray:
         """Trilinear sample of the signed distance grid (the same rule the solver's kernel uses). [...,3] -> [...]."""
@@ -219,9 +228,7 @@ class HeadModel:
         trilinear field's gradient jumps at cell faces and the mesh it was computed from is faceted: an eps of a
         few voxels gives the normal of the surface smoothed over that scale."""
         p = np.asarray(points, dtype=np.float64)
-        grad = np.stack(
-            [self.sdf(p + eps * e) - self.sdf(p - eps * e) for e in np.eye(3)], axis=-1
-        )
+        grad = np.stack([self.sdf(p + eps * e) - self.sdf(p - eps * e) for e in np.eye(3)], axis=-1)
         return grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
 
     def face_regions(self) -> np.ndarray:
@@ -330,6 +337,7 @@ def _point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.
     v = np.divide(vb, denom, out=np.zeros_like(vb), where=np.abs(denom) > 1e-30)
     w = np.divide(vc, denom, out=np.zeros_like(vc), where=np.abs(denom) > 1e-30)
     closest = a + ab * v[:, None] + ac * w[:, None]  # interior
+
     # Edge and vertex regions override the interior solution where they apply.
     def edge(mask, start, direction, num, den):
         # Degenerate (zero-length) edges of sliver triangles give 0/0: take the edge's start point.

@@ -236,13 +236,22 @@ def _edges(seg: Segments, dtype: torch.dtype) -> _Edges:
     centre = seg.anchors().to(dtype)
     spread = torch.where(valid, (v - centre[..., None, :]).norm(dim=-1), torch.zeros_like(v[..., 0]))
     return _Edges(
-        start=start, vector=vector, length2=(vector * vector).sum(-1),
-        far=torch.where(real, 0.0, _FAR_M2).to(dtype), centre=centre, radius=spread.amax(-1), ok=valid.any(-1),
+        start=start,
+        vector=vector,
+        length2=(vector * vector).sum(-1),
+        far=torch.where(real, 0.0, _FAR_M2).to(dtype),
+        centre=centre,
+        radius=spread.amax(-1),
+        ok=valid.any(-1),
     )
 
 
 def _mean_edge_distance(
-    x: torch.Tensor, x_valid: torch.Tensor, start: torch.Tensor, vector: torch.Tensor, length2: torch.Tensor,
+    x: torch.Tensor,
+    x_valid: torch.Tensor,
+    start: torch.Tensor,
+    vector: torch.Tensor,
+    length2: torch.Tensor,
     far: torch.Tensor,
 ) -> torch.Tensor:
     """D(A, G) for source vertices x [..., L, 3] (valid [..., L]) against K targets' edges start, vector
@@ -282,8 +291,11 @@ def segment_distances(
     ms, ls = x.shape[1], x.shape[2]
     mt, ne = edges.start.shape[1], edges.start.shape[2]
     spheres = _edges(source, dtype)
-    gap = torch.cdist(spheres.centre.expand(batch, -1, -1), edges.centre.expand(batch, -1, -1),
-                      compute_mode="donot_use_mm_for_euclid_dist")  # no TF32 / |a|^2 - 2ab + |b|^2 rounding
+    gap = torch.cdist(
+        spheres.centre.expand(batch, -1, -1),
+        edges.centre.expand(batch, -1, -1),
+        compute_mode="donot_use_mm_for_euclid_dist",
+    )  # no TF32 / |a|^2 - 2ab + |b|^2 rounding
     reach = spheres.radius.expand(batch, -1)[..., None] + edges.radius.expand(batch, -1)[:, None, :]
     bound = gap - reach - _BOUND_SLACK_M
     bound = torch.where(edges.ok.expand(batch, -1)[:, None, :], bound.clamp_min(0.0), math.inf)  # [B, Ms, Mt]
@@ -369,13 +381,23 @@ def _stats(directions: Sequence[np.ndarray], mean: float, percentiles: Sequence[
 
 
 def _region_metrics(
-    pred_xyz: np.ndarray, pred_dir: np.ndarray, gt_xyz: np.ndarray, gt_dir: np.ndarray,
-    pred_seg: Segments, gt_seg: Segments, config: MetricsConfig,
+    pred_xyz: np.ndarray,
+    pred_dir: np.ndarray,
+    gt_xyz: np.ndarray,
+    gt_dir: np.ndarray,
+    pred_seg: Segments,
+    gt_seg: Segments,
+    config: MetricsConfig,
 ) -> dict[str, dict[str, float]]:
     nan = {"mean": float("nan"), **{f"p{p:g}": float("nan") for p in config.percentiles}}
-    out: dict[str, dict[str, float]] = {"counts": {"pred_points": len(pred_xyz), "gt_points": len(gt_xyz),
-                                                    "pred_segments": int(pred_seg.valid.any(-1).sum()),
-                                                    "gt_segments": int(gt_seg.valid.any(-1).sum())}}
+    out: dict[str, dict[str, float]] = {
+        "counts": {
+            "pred_points": len(pred_xyz),
+            "gt_points": len(gt_xyz),
+            "pred_segments": int(pred_seg.valid.any(-1).sum()),
+            "gt_segments": int(gt_seg.valid.any(-1).sum()),
+        }
+    }
     if len(pred_xyz) and len(gt_xyz):
         d_pg, d_gp = _point_distances(torch.as_tensor(pred_xyz)[None], torch.as_tensor(gt_xyz)[None], CHUNK_BYTES)
         d_pg, d_gp = d_pg[0].numpy(), d_gp[0].numpy()
@@ -423,14 +445,16 @@ def summary(
         arrays.append(a)
     pxyz, pdir, gxyz, gdir = arrays
     if pdir.shape != pxyz.shape or gdir.shape != gxyz.shape:
-        raise MetricError(f"summary: xyz and dir shapes differ: pred {pxyz.shape} {pdir.shape}, gt {gxyz.shape} "
-                          f"{gdir.shape}")
+        raise MetricError(
+            f"summary: xyz and dir shapes differ: pred {pxyz.shape} {pdir.shape}, gt {gxyz.shape} {gdir.shape}"
+        )
     pseg = _as_cpu64(trace_point_segments(pxyz, pdir, config.segments))
     gseg = _as_cpu64(trace_point_segments(gxyz, gdir, config.segments))
     pseg = Segments(vertices=pseg.vertices[None], valid=pseg.valid[None])
     gseg = Segments(vertices=gseg.vertices[None], valid=gseg.valid[None])
     result = {"all": _region_metrics(pxyz, pdir, gxyz, gdir, pseg, gseg, config)}
     if stroke is not None:
+
         def near(points: np.ndarray) -> np.ndarray:
             return distance_to_tool_path(points, stroke, config.near_poses) <= config.near_radius_m
 

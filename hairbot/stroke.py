@@ -214,8 +214,9 @@ class Track:
         t = np.asarray(t, dtype=np.float64)
         values = np.asarray(values, dtype=np.float64)
         if t.ndim != 1 or len(t) < 1 or values.ndim != 2 or len(values) != len(t):
-            raise StrokeError(f"track: expected knots t [L>=1] and values [L, C], got shapes {t.shape} and "
-                              f"{values.shape}")
+            raise StrokeError(
+                f"track: expected knots t [L>=1] and values [L, C], got shapes {t.shape} and {values.shape}"
+            )
         if not (np.diff(t) >= 0).all():
             raise StrokeError("track: knot times must be non-decreasing")
         self.t = t
@@ -236,8 +237,10 @@ class ToolTrack:
         self._tips = Track(t, tips)
         self._axes = Track(t, axes)
         if self._tips.values.shape[1] != 3 or self._axes.values.shape[1] != 3:
-            raise StrokeError(f"tool track: expected tips and axes [L, 3], got {self._tips.values.shape} and "
-                              f"{self._axes.values.shape}")
+            raise StrokeError(
+                f"tool track: expected tips and axes [L, 3], got {self._tips.values.shape} and "
+                f"{self._axes.values.shape}"
+            )
         self.start = float(self._tips.t[0])
         """First time the track covers (the knots' unit)."""
         self.stop = float(self._tips.t[-1])

@@ -99,8 +99,9 @@ def _unbatched(state: HairState) -> HairState:
     return state
 
 
-def _panel(colour: np.ndarray, hit: np.ndarray, depth: np.ndarray, head: bool, grid: GridConfig,
-           view: _View) -> np.ndarray:
+def _panel(
+    colour: np.ndarray, hit: np.ndarray, depth: np.ndarray, head: bool, grid: GridConfig, view: _View
+) -> np.ndarray:
     """Compose one view: hair colour [R, C, 3] where hit, the head behind it, background elsewhere -> uint8."""
     image = np.empty(colour.shape, dtype=np.float64)
     image[:] = BACKGROUND
@@ -260,11 +261,13 @@ def render_comparison(
         depth, hit = _first_hit(_to_view(union, view))
         r, c = np.indices(depth.shape)
         diff = _panel(_to_view(colour, view)[r, c, depth], hit, depth, head, a.grid, view)
-        rows.append([
-            (_state_view(a, view, head), f"{titles[0]} {name}", ()),
-            (_state_view(b, view, head), f"{titles[1]} {name}", ()),
-            (diff, f"diff {name}", ()),
-        ])
+        rows.append(
+            [
+                (_state_view(a, view, head), f"{titles[0]} {name}", ()),
+                (_state_view(b, view, head), f"{titles[1]} {name}", ()),
+                (diff, f"diff {name}", ()),
+            ]
+        )
     figure = _figure(rows, scale)
     if not legend:
         return figure
@@ -281,8 +284,11 @@ def difference_legend(width: int, titles: tuple[str, str] = ("A", "B"), height: 
     orientation turned 0 .. 90 deg". -> uint8 RGB."""
     font, size = cv2.FONT_HERSHEY_SIMPLEX, 0.42
     ramp = _angle_colour(np.linspace(0.0, 90.0, 60)).astype(np.uint8)  # [60, 3]
-    items = [(np.array([ONLY_A], np.uint8), f"only in {titles[0]}"), (np.array([ONLY_B], np.uint8), f"only in {titles[1]}"),
-             (ramp, "in both: orientation turned 0 deg (grey) .. 90 deg (yellow)")]
+    items = [
+        (np.array([ONLY_A], np.uint8), f"only in {titles[0]}"),
+        (np.array([ONLY_B], np.uint8), f"only in {titles[1]}"),
+        (ramp, "in both: orientation turned 0 deg (grey) .. 90 deg (yellow)"),
+    ]
     placed: list[list[tuple[int, np.ndarray, str]]] = [[]]
     x = 6
     for colours, text in items:

@@ -14,7 +14,12 @@ import json
 from pathlib import Path
 
 from hairbot.commands.args import (
-    add_verbose_argument, check_count, check_device, check_output_dir, configure_warp_output, run_script,
+    add_verbose_argument,
+    check_count,
+    check_device,
+    check_output_dir,
+    configure_warp_output,
+    run_script,
 )
 from hairbot.demos.batched_strokes import BatchedDemoConfig, run_batched_demo
 
@@ -33,8 +38,15 @@ def main() -> int:
     add_verbose_argument(p)
     a = p.parse_args()
     configure_warp_output(a.verbose)
-    cfg = BatchedDemoConfig(worlds=a.worlds, style=a.style, strands=a.strands, vertices=a.vertices, device=a.device,
-                            seed=a.seed, progress=not a.no_progress)
+    cfg = BatchedDemoConfig(
+        worlds=a.worlds,
+        style=a.style,
+        strands=a.strands,
+        vertices=a.vertices,
+        device=a.device,
+        seed=a.seed,
+        progress=not a.no_progress,
+    )
     check_count(a.worlds, "--worlds", 1)
     check_count(a.strands, "--strands", 1)
     check_count(a.vertices, "--vertices", 2)

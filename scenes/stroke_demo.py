@@ -16,7 +16,12 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from hairbot.commands.args import (  # noqa: E402
-    add_verbose_argument, check_count, check_device, check_output_dir, configure_warp_output, run_script,
+    add_verbose_argument,
+    check_count,
+    check_device,
+    check_output_dir,
+    configure_warp_output,
+    run_script,
 )
 from hairbot.demos.arm_stroke import StrokeDemoConfig, run_stroke_demo  # noqa: E402
 from hairbot.errors import ConfigError  # noqa: E402
@@ -37,8 +42,16 @@ def main() -> int:
     add_verbose_argument(p)
     a = p.parse_args()
     configure_warp_output(a.verbose)
-    cfg = StrokeDemoConfig(style=a.style, strands=a.strands, vertices=a.vertices, stroke=a.stroke, preset=a.preset,
-                           device=a.device, video_fps=a.video_fps, progress=not a.no_progress)
+    cfg = StrokeDemoConfig(
+        style=a.style,
+        strands=a.strands,
+        vertices=a.vertices,
+        stroke=a.stroke,
+        preset=a.preset,
+        device=a.device,
+        video_fps=a.video_fps,
+        progress=not a.no_progress,
+    )
     check_count(a.strands, "--strands", 1)
     check_count(a.vertices, "--vertices", 2)
     if not a.video_fps >= 0:

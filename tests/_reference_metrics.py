@@ -56,8 +56,9 @@ def cd_strand(pred: list[np.ndarray], gt: list[np.ndarray]) -> float:
     return 0.5 * (strand_min_distances(pred, gt).mean() + strand_min_distances(gt, pred).mean())
 
 
-def motion_map(centers: np.ndarray, tips: np.ndarray, axes: np.ndarray, length_m: float, voxel_m: float,
-               radius_voxels: float) -> np.ndarray:
+def motion_map(
+    centers: np.ndarray, tips: np.ndarray, axes: np.ndarray, length_m: float, voxel_m: float, radius_voxels: float
+) -> np.ndarray:
     """Dense reference: centers [X, Y, Z, 3] m; tips, axes [K, 3] -> [X, Y, Z, K, 2]."""
     out = np.zeros(centers.shape[:3] + (len(tips), 2))
     for k, (tip, axis) in enumerate(zip(tips, axes)):

@@ -40,8 +40,9 @@ FLAG = re.compile(r"(?<![\w-])--[A-Za-z][\w-]*")
 ENV_PREFIX = re.compile(r"((?:[A-Z_][A-Z0-9_]*=(?:\"[^\"]*\"|'[^']*'|\S+)\s+)*)$")
 ENV_ITEM = re.compile(r"([A-Z_][A-Z0-9_]*)=(\"[^\"]*\"|'[^']*'|\S+)")
 HELPER_CALL = re.compile(r"\b(add_\w*arguments)\(")
-ARGUMENT = re.compile(r"(\w+)\.add_argument\(\s*[\"'](--[\w-]+)[\"'](.*?)(?=\w+\.add_argument\(|\w+\.add_parser\(|^def |\Z)",
-                      re.S | re.M)
+ARGUMENT = re.compile(
+    r"(\w+)\.add_argument\(\s*[\"'](--[\w-]+)[\"'](.*?)(?=\w+\.add_argument\(|\w+\.add_parser\(|^def |\Z)", re.S | re.M
+)
 PARSER_OF = re.compile(r"(\w+)\s*=\s*\w+\.add_parser\(\s*[\"']([\w-]+)[\"']")
 
 
@@ -65,7 +66,7 @@ def commands(text: str) -> list[tuple[re.Match, str, str]]:
             matches = list(COMMAND.finditer(segment))
             for i, m in enumerate(matches):
                 end = matches[i + 1].start() if i + 1 < len(matches) else len(segment)
-                found.append((m, segment[:m.start()], segment[m.end():end]))
+                found.append((m, segment[: m.start()], segment[m.end() : end]))
     return found
 
 
@@ -112,7 +113,8 @@ def check_sh(path: Path, prefix: str, args: str) -> list[str]:
 
     def takes(flag: str) -> bool:  # a word of the script, or a quoted option of a tool it runs
         return bool(re.search(rf"(?<![\w-]){re.escape(flag)}(?![\w-])", source)) or any(
-            quoted(flag, s) for s in tool_sources)
+            quoted(flag, s) for s in tool_sources
+        )
 
     usage = re.search(rf"^#\s+bash\s+{re.escape(rel)}\s+(.*)$", source, re.M)
     if usage is None:
@@ -125,7 +127,7 @@ def check_sh(path: Path, prefix: str, args: str) -> list[str]:
     if re.search(r"\bSTEP\s*\.\.\.", documented):
         # OUT_DIR [DEVICE [STEP ...]]: the words after the required ones and the one optional before STEP.
         optional_before = len(re.findall(r"\[\s*([A-Z_]+)", documented.split("STEP")[0]))
-        for name in given[len(required) + optional_before:]:
+        for name in given[len(required) + optional_before :]:
             if name not in step_names:
                 errors.append(f"{rel}: no step {name!r} (steps: {sorted(step_names)})")
     for var, value in ENV_ITEM.findall(ENV_PREFIX.search(prefix).group(1)):
@@ -207,8 +209,8 @@ def test_the_checker_catches_missing_scripts_flags_actions_and_steps():
         "--motions 1 --out d --no-such-flag`, `hairbot data nosuch`, `hairbot data generate --styles pixie\n"
         "--motions 1`, `python -m hairbot.no.such` and\n"
         "```\nbash tools/gpu_benchmarks.sh out cuda:0 sim no_such_step\n"
-        "STEPS=\"this_sim bogus\" bash tools/compare_sim_gpu.sh other \\\n  out\n```\n"
-        "and `SIM_ARGS=\"--sleep on off\" bash tools/compare_sim_gpu.sh other out`; `bash tools/gpu_benchmarks.sh`.\n"
+        'STEPS="this_sim bogus" bash tools/compare_sim_gpu.sh other \\\n  out\n```\n'
+        'and `SIM_ARGS="--sleep on off" bash tools/compare_sim_gpu.sh other out`; `bash tools/gpu_benchmarks.sh`.\n'
     )
     found = [(m.group(0) + args, check(m, prefix, args)) for m, prefix, args in commands(page)]
     steps = sorted(set(re.findall(r"^step (\w+) ", (ROOT / "tools/gpu_benchmarks.sh").read_text(), re.M)))

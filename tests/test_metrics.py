@@ -120,8 +120,11 @@ def test_point_to_segment_geometry():
 
 def test_cd_strand_identical_and_shifted():
     rng = np.random.default_rng(3)
-    lines = [np.stack([np.full(8, x), np.full(8, y), np.linspace(0, 0.04, 8)], 1)
-             for x in np.arange(5) * 0.01 for y in np.arange(5) * 0.01]
+    lines = [
+        np.stack([np.full(8, x), np.full(8, y), np.linspace(0, 0.04, 8)], 1)
+        for x in np.arange(5) * 0.01
+        for y in np.arange(5) * 0.01
+    ]
     assert cd_strand(lines, lines) == 0.0
     shifted = [p + [0.003, 0, 0] for p in lines]  # perpendicular shift below half the spacing
     assert cd_strand(lines, shifted) == pytest.approx(0.003, rel=1e-12)
@@ -139,11 +142,13 @@ def test_cd_strand_matches_reference(candidates):
     p, g = batched(pred), batched(gt)
     got = cd_strand_batched(p, g, candidates=candidates)
     assert float(got[0]) == pytest.approx(expected, rel=1e-12)
-    np.testing.assert_allclose(segment_distances(p, g, candidates=candidates)[0], ref.strand_min_distances(pred, gt),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        segment_distances(p, g, candidates=candidates)[0], ref.strand_min_distances(pred, gt), rtol=1e-12
+    )
     assert cd_strand(pred, gt) == pytest.approx(expected, rel=1e-12)
-    f32 = cd_strand([torch.tensor(x, dtype=torch.float32) for x in pred],
-                    [torch.tensor(x, dtype=torch.float32) for x in gt])
+    f32 = cd_strand(
+        [torch.tensor(x, dtype=torch.float32) for x in pred], [torch.tensor(x, dtype=torch.float32) for x in gt]
+    )
     assert f32 == pytest.approx(expected, rel=1e-4)
 
 
@@ -179,8 +184,9 @@ def test_summary_percentiles_and_near_region():
     gd = np.tile([0.0, 0.0, 1.0], (400, 1)) + rng.normal(scale=0.1, size=(400, 3))
     px = gx + rng.normal(scale=0.003, size=gx.shape)
     pd = gd + rng.normal(scale=0.3, size=gd.shape)
-    stroke = Stroke(tips=np.array([[-0.05, 0.0, 0.0], [0.05, 0.0, 0.0]]), axes=np.tile([0, -1.0, 0], (2, 1)),
-                    duration_s=1.0)
+    stroke = Stroke(
+        tips=np.array([[-0.05, 0.0, 0.0], [0.05, 0.0, 0.0]]), axes=np.tile([0, -1.0, 0], (2, 1)), duration_s=1.0
+    )
     config = MetricsConfig(near_radius_m=0.02, segments=SegmentConfig(num_seeds=40, point_radius_m=0.012))
     out = summary(px, pd, gx, gd, stroke=stroke, config=config)
     d_pg, d_gp = ref.nearest_distances(px, gx)

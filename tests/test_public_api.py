@@ -16,10 +16,13 @@ PACKAGE = Path(__file__).resolve().parents[1] / "hairbot"
 INTERNAL = {"hairbot.commands", "hairbot.demos", "hairbot.sim.kernels"}
 """Packages with no user API of their own (the command line, the demos behind it, the Warp kernels)."""
 PACKAGES = sorted(
-    name for name in (
-        ".".join(p.parent.relative_to(PACKAGE.parent).parts) for p in PACKAGE.rglob("__init__.py")
+    name
+    for name in (
+        ".".join(p.parent.relative_to(PACKAGE.parent).parts)
+        for p in PACKAGE.rglob("__init__.py")
         if "__pycache__" not in p.parts
-    ) if name not in INTERNAL
+    )
+    if name not in INTERNAL
 )
 
 
@@ -31,10 +34,18 @@ def attribute_docstrings(module) -> dict[str, str]:
         return {}
     docs = {}
     for first, second in zip(tree.body, tree.body[1:]):
-        targets = first.targets if isinstance(first, ast.Assign) else [first.target] if isinstance(
-            first, ast.AnnAssign) else []
-        if isinstance(second, ast.Expr) and isinstance(second.value, ast.Constant) and isinstance(
-                second.value.value, str):
+        targets = (
+            first.targets
+            if isinstance(first, ast.Assign)
+            else [first.target]
+            if isinstance(first, ast.AnnAssign)
+            else []
+        )
+        if (
+            isinstance(second, ast.Expr)
+            and isinstance(second.value, ast.Constant)
+            and isinstance(second.value.value, str)
+        ):
             for t in targets:
                 if isinstance(t, ast.Name):
                     docs[t.id] = second.value.value
@@ -76,8 +87,10 @@ def test_every_public_name_imports_and_has_a_docstring(package):
 
 
 def test_import_hairbot_loads_no_simulator_or_learning_stack():
-    code = ("import sys, hairbot; heavy = [m for m in ('warp', 'torch', 'mujoco', 'mujoco_warp', 'cv2', 'zarr') "
-            "if m in sys.modules]; print(','.join(heavy))")
+    code = (
+        "import sys, hairbot; heavy = [m for m in ('warp', 'torch', 'mujoco', 'mujoco_warp', 'cv2', 'zarr') "
+        "if m in sys.modules]; print(','.join(heavy))"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "", f"import hairbot imported {done.stdout.strip()}"

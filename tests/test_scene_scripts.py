@@ -12,8 +12,7 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
 
 def test_stroke_demo_plans_executes_and_renders(tmp_path):
-    cmd = [sys.executable, str(SCENES / "stroke_demo.py"), "--out", str(tmp_path), "--strands", "20",
-           "--vertices", "8"]
+    cmd = [sys.executable, str(SCENES / "stroke_demo.py"), "--out", str(tmp_path), "--strands", "20", "--vertices", "8"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env={**os.environ, "MUJOCO_GL": "egl"})
     assert done.returncode == 0, done.stderr[-3000:]
     assert json.loads(done.stdout) == json.loads((tmp_path / "summary.json").read_text())  # stdout: the JSON only

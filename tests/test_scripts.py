@@ -18,11 +18,35 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 RUNS: dict[str, list[str]] = {
-    "tools/bench_metrics.py": ["--strands", "30", "--points", "2000", "--seeds", "40", "--batch", "2", "--warmup", "0",
-                               "--repeats", "1", "--json", "{tmp}/out.json"],
+    "tools/bench_metrics.py": [
+        "--strands",
+        "30",
+        "--points",
+        "2000",
+        "--seeds",
+        "40",
+        "--batch",
+        "2",
+        "--warmup",
+        "0",
+        "--repeats",
+        "1",
+        "--json",
+        "{tmp}/out.json",
+    ],
     "tools/bench_scene.py": ["--worlds", "1", "--steps", "2", "--json", "{tmp}/out.json"],
-    "tools/contact_spread.py": ["--strands", "30", "--vertices", "8", "--steps", "4", "--every", "2", "--json",
-                                "{tmp}/out.json"],
+    "tools/contact_spread.py": [
+        "--strands",
+        "30",
+        "--vertices",
+        "8",
+        "--steps",
+        "4",
+        "--every",
+        "2",
+        "--json",
+        "{tmp}/out.json",
+    ],
     "tools/contact_workload.py": ["--strands", "30", "--vertices", "8", "--at", "2", "--json", "{tmp}/out.json"],
     "tools/build_head.py": ["--voxel", "0.02", "--mesh-voxel", "0.01", "--out", "{tmp}/head"],
     "scenes/batched_strokes.py": ["--worlds", "2", "--strands", "16", "--vertices", "6", "--out", "{tmp}/b"],
@@ -65,8 +89,9 @@ def test_script_runs_at_its_smallest_size(script, tmp_path):
     args = [a.replace("{tmp}", str(tmp_path)) for a in RUNS[script]]
     runner = ["bash"] if script.endswith(".sh") else [sys.executable]
     env = {**os.environ, "MUJOCO_GL": "egl", "PYTHON": sys.executable, **ENV.get(script, {})}
-    done = subprocess.run([*runner, str(ROOT / script), *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=900, env=env)
+    done = subprocess.run(
+        [*runner, str(ROOT / script), *args], cwd=ROOT, capture_output=True, text=True, timeout=900, env=env
+    )
     assert done.returncode == 0, f"{script} exited {done.returncode}:\n{done.stdout[-2000:]}\n{done.stderr[-3000:]}"
     if "--json" in args:
         json.loads(Path(args[args.index("--json") + 1]).read_text())

@@ -88,7 +88,7 @@ def test_comparison_has_a_legend_of_its_colours():
     image = render_comparison(a, a, views=("front",), scale=2, head=False, titles=titles)
     assert image.shape[1] == plain.shape[1] and image.shape[0] > plain.shape[0]
     np.testing.assert_array_equal(image[: plain.shape[0]], plain)
-    key = image[plain.shape[0]:].astype(int)
+    key = image[plain.shape[0] :].astype(int)
     for colour in (ONLY_A, ONLY_B, SAME_GREY, TURNED):
         assert (np.abs(key - colour).sum(-1) < 30).sum() > 40, colour  # a swatch (or the ramp's end), not a stray pixel
     text = (key > 200).all(-1) & ~(np.abs(key - TURNED).sum(-1) < 60)
@@ -132,8 +132,10 @@ def test_show_command_renders_states_strands_strokes_and_comparisons(tmp_path):
     assert (tmp_path / "strands.png").exists()
     for extra in ([], ["--stroke", str(tmp_path / "stroke.json")], ["--compare", str(tmp_path / "strands.npz")]):
         out = tmp_path / f"out{len(extra)}{extra[:1]}.png"
-        assert _show([str(tmp_path / "states.npz"), "--index", "1", "--views", "front,right", "--out", str(out),
-                      *extra]) == 0
+        assert (
+            _show([str(tmp_path / "states.npz"), "--index", "1", "--views", "front,right", "--out", str(out), *extra])
+            == 0
+        )
         assert cv2.imread(str(out)).shape[0] > 50
     np.savez(tmp_path / "junk.npz", something=np.zeros(3))
     with pytest.raises(HairFileError, match="positions"):

@@ -28,13 +28,13 @@ from pathlib import Path
 
 import warp as wp
 
-from hairbot.data import Shard, generate_dataset, preset_config
-from hairbot.data.units import last_recorded_steps
-from hairbot.data.store import complete_shards
-from hairbot.errors import ConfigError
-from hairbot.hair.styles import TRAIN_STYLES
 from hairbot.commands.args import sim_overrides
 from hairbot.commands.data import parse_styles
+from hairbot.data import Shard, generate_dataset, preset_config
+from hairbot.data.store import complete_shards
+from hairbot.data.units import last_recorded_steps
+from hairbot.errors import ConfigError
+from hairbot.hair.styles import TRAIN_STYLES
 
 PAPER_TRANSITIONS = 10_000
 """Kept training transitions of the paper's dataset (Experiments > "Data")."""
@@ -54,18 +54,33 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument("--out", type=Path, default=None, help="keep the dataset in this new folder")
-    parser.add_argument("--sim", type=sim_overrides, default=None,
-                        help='SimConfig overrides (a JSON object), e.g. \'{"gravity_threshold": 0.02}\'')
-    parser.add_argument("--progress", action="store_true",
-                        help="show the generator's progress bar (a run cut short then still says how far it got)")
+    parser.add_argument(
+        "--sim",
+        type=sim_overrides,
+        default=None,
+        help="SimConfig overrides (a JSON object), e.g. '{\"gravity_threshold\": 0.02}'",
+    )
+    parser.add_argument(
+        "--progress",
+        action="store_true",
+        help="show the generator's progress bar (a run cut short then still says how far it got)",
+    )
     args = parser.parse_args()
     if args.out is not None and args.out.exists():
         parser.error(f"--out {args.out} exists: a resumed dataset would time only its missing shards")
     styles = parse_styles(args.styles)
     wp.config.log_level = wp.LOG_WARNING
 
-    overrides = {k: v for k, v in (("worlds", args.worlds), ("strokes_per_world", args.strokes_per_world),
-                                   ("strands", args.strands), ("vertices", args.vertices)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (
+            ("worlds", args.worlds),
+            ("strokes_per_world", args.strokes_per_world),
+            ("strands", args.strands),
+            ("vertices", args.vertices),
+        )
+        if v is not None
+    }
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
     if args.sim is not None:
@@ -78,8 +93,13 @@ def main() -> None:
     config = preset_config(args.preset, styles=styles, motions=motions, seed=args.seed, **overrides)
 
     with tempfile.TemporaryDirectory() as tmp:
-        warm = preset_config(args.preset, styles=styles[:1], motions=1, seed=args.seed + 1,
-                             **{**overrides, "worlds": 1, "strokes_per_world": 1})
+        warm = preset_config(
+            args.preset,
+            styles=styles[:1],
+            motions=1,
+            seed=args.seed + 1,
+            **{**overrides, "worlds": 1, "strokes_per_world": 1},
+        )
         generate_dataset(warm, Path(tmp) / "warmup", device=args.device, progress=False)
         start = time.perf_counter()
         root = args.out or Path(tmp) / "bench"
@@ -116,16 +136,19 @@ def main() -> None:
         "rejected_strokes": summary["dataset"]["totals"]["rejected_strokes"],
         "paper_10k_hours": PAPER_TRANSITIONS / (3600.0 * kept / wall) if kept else float("inf"),
         "command": f"python tools/bench_datagen.py --device {args.device} --preset {args.preset} --styles {args.styles}"
-                   + "".join(f" --{k.replace('_', '-')} {v}" for k, v in overrides.items()
-                             if k not in ("tool_path", "sim"))
-                   + (f" --sim '{json.dumps(args.sim)}'" if args.sim is not None else "")
-                   + (f" --motions {args.motions}" if args.motions else "")
-                   + (" --kinematic-only" if args.kinematic_only else ""),
+        + "".join(f" --{k.replace('_', '-')} {v}" for k, v in overrides.items() if k not in ("tool_path", "sim"))
+        + (f" --sim '{json.dumps(args.sim)}'" if args.sim is not None else "")
+        + (f" --motions {args.motions}" if args.motions else "")
+        + (" --kinematic-only" if args.kinematic_only else ""),
     }
-    print(f"{args.preset} on {args.device}: {config.strands} strands x {config.vertices} vertices, "
-          f"{config.worlds} worlds, {motions} strokes of each of {', '.join(styles)} ({config.tool_path} tool path)")
-    print(f"  {candidates} candidates, {kept} kept in {wall:.1f} s: {result['candidates_per_hour']:.0f} candidates/h, "
-          f"{result['transitions_per_hour']:.0f} kept transitions/h")
+    print(
+        f"{args.preset} on {args.device}: {config.strands} strands x {config.vertices} vertices, "
+        f"{config.worlds} worlds, {motions} strokes of each of {', '.join(styles)} ({config.tool_path} tool path)"
+    )
+    print(
+        f"  {candidates} candidates, {kept} kept in {wall:.1f} s: {result['candidates_per_hour']:.0f} candidates/h, "
+        f"{result['transitions_per_hour']:.0f} kept transitions/h"
+    )
     print(f"  solver: {world_steps} world-steps, {result['world_steps_per_s']:.1f} world-steps/s")
     print("  stages: " + ", ".join(f"{k} {v:.1f} s ({100 * v / wall:.0f} %)" for k, v in stages.items()))
     print(f"  filtered {result['filtered']}; rejected strokes {result['rejected_strokes']}")

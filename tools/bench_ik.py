@@ -87,9 +87,15 @@ def run(strokes: int, seed: int, repeat: int = 3) -> dict:
                 failures["check_failed"] += 1
                 continue
             wall, checked = best
-            rows.append({**{k: v * 1000 for k, v in checked.timings_s.items()}, "wall": wall * 1000,
-                         "samples": len(checked.t), "duration_s": checked.trajectory.duration_s,
-                         "ik_iterations": checked.ik_iterations})
+            rows.append(
+                {
+                    **{k: v * 1000 for k, v in checked.timings_s.items()},
+                    "wall": wall * 1000,
+                    "samples": len(checked.t),
+                    "duration_s": checked.trajectory.duration_s,
+                    "ik_iterations": checked.ik_iterations,
+                }
+            )
             if scenario == "chained":
                 q = checked.q[-1]
         summary = {}
@@ -98,10 +104,17 @@ def run(strokes: int, seed: int, repeat: int = 3) -> dict:
             summary[key] = {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))}
         results[scenario] = {"planned": len(rows), "failures": failures, "stats": summary}
     results["stroke_only"] = stroke_only(planner, batch, repeat)
-    return {"strokes": strokes, "poses_per_stroke": 16, "seed": seed, "repeat": repeat,
-            "rate_hz": planner.config.timing.rate_hz,
-            "cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
-            "target_ms": 20.0, "scenarios": results}
+    return {
+        "strokes": strokes,
+        "poses_per_stroke": 16,
+        "seed": seed,
+        "repeat": repeat,
+        "rate_hz": planner.config.timing.rate_hz,
+        "cpu": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "target_ms": 20.0,
+        "scenarios": results,
+    }
 
 
 def stroke_only(planner: StrokePlanner, batch: list[Stroke], repeat: int) -> dict:
@@ -110,8 +123,9 @@ def stroke_only(planner: StrokePlanner, batch: list[Stroke], repeat: int) -> dic
     cfg = planner.config
     rows, failures = [], {"unreachable": 0, "check_failed": 0}
     for stroke in batch:
-        tips, axes, key, tau = interpolate_poses(stroke.tips, stroke.axes, cfg.ik.max_step_m, cfg.ik.max_step_rad,
-                                                 times=stroke.times, smooth=True)
+        tips, axes, key, tau = interpolate_poses(
+            stroke.tips, stroke.axes, cfg.ik.max_step_m, cfg.ik.max_step_rad, times=stroke.times, smooth=True
+        )
         try:
             q0 = planner.ik.solve(planner.robot.home_q, tips[:1], axes[:1], np.array([0.1])).q[0]
         except UnreachablePose:
@@ -122,15 +136,25 @@ def stroke_only(planner: StrokePlanner, batch: list[Stroke], repeat: int) -> dic
             t0 = time.perf_counter()
             ik = planner.ik.solve(q0, tips, axes, np.r_[0.05, np.diff(tau)], key)
             t1 = time.perf_counter()
-            q, qd, qdd, _ = time_path(ik.q, tau - tau[0], 1.0, cfg.timing.ramp_s, cfg.timing.stroke_limits(),
-                                      cfg.timing.dt)
+            q, qd, qdd, _ = time_path(
+                ik.q, tau - tau[0], 1.0, cfg.timing.ramp_s, cfg.timing.stroke_limits(), cfg.timing.dt
+            )
             t2 = time.perf_counter()
-            report = check_trajectory(np.arange(len(q)) * cfg.timing.dt, q, qd, qdd, planner.robot, cfg.safety,
-                                      planner.head)
+            report = check_trajectory(
+                np.arange(len(q)) * cfg.timing.dt, q, qd, qdd, planner.robot, cfg.safety, planner.head
+            )
             t3 = time.perf_counter()
-            row = {"ik": (t1 - t0) * 1e3, "timing": (t2 - t1) * 1e3, "safety": (t3 - t2) * 1e3,
-                   "total": (t3 - t0) * 1e3, "wall": (t3 - t0) * 1e3, "samples": len(q),
-                   "duration_s": len(q) * cfg.timing.dt, "ik_iterations": ik.iterations, "passed": report.passed}
+            row = {
+                "ik": (t1 - t0) * 1e3,
+                "timing": (t2 - t1) * 1e3,
+                "safety": (t3 - t2) * 1e3,
+                "total": (t3 - t0) * 1e3,
+                "wall": (t3 - t0) * 1e3,
+                "samples": len(q),
+                "duration_s": len(q) * cfg.timing.dt,
+                "ik_iterations": ik.iterations,
+                "passed": report.passed,
+            }
             if best is None or row["total"] < best["total"]:
                 best = row
         if not best["passed"]:
@@ -153,12 +177,14 @@ def main() -> None:
     report = run(args.strokes, args.seed, args.repeat)
     for scenario, res in report["scenarios"].items():
         st = res["stats"]
-        print(f"{scenario:8s} planned {res['planned']}/{report['strokes']} (failures {res['failures']}); per stroke, "
-              f"median / p90 ms: IK {st['ik']['median']:.1f} / {st['ik']['p90']:.1f}, timing {st['timing']['median']:.1f}"
-              f" / {st['timing']['p90']:.1f}, safety {st['safety']['median']:.1f} / {st['safety']['p90']:.1f}, "
-              f"total {st['total']['median']:.1f} / {st['total']['p90']:.1f} (target < {report['target_ms']:.0f}); "
-              f"{st['samples']['median']:.0f} samples = {st['duration_s']['median']:.2f} s of motion, "
-              f"{st['ik_iterations']['median']:.0f} IK iterations")
+        print(
+            f"{scenario:8s} planned {res['planned']}/{report['strokes']} (failures {res['failures']}); per stroke, "
+            f"median / p90 ms: IK {st['ik']['median']:.1f} / {st['ik']['p90']:.1f}, timing {st['timing']['median']:.1f}"
+            f" / {st['timing']['p90']:.1f}, safety {st['safety']['median']:.1f} / {st['safety']['p90']:.1f}, "
+            f"total {st['total']['median']:.1f} / {st['total']['p90']:.1f} (target < {report['target_ms']:.0f}); "
+            f"{st['samples']['median']:.0f} samples = {st['duration_s']['median']:.2f} s of motion, "
+            f"{st['ik_iterations']['median']:.0f} IK iterations"
+        )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=1))

@@ -39,6 +39,7 @@ from hairbot.state import (
 
 def timed(fn: Callable[[], object], device: torch.device, warmup: int, repeats: int) -> list[float]:
     """Wall times of `repeats` calls after `warmup` calls, ms."""
+
     def sync() -> None:
         if device.type == "cuda":
             torch.cuda.synchronize(device)
@@ -81,23 +82,39 @@ def main() -> None:
     goal_segments = trace_segments(states[0], segments)
     pred_segments = trace_segments(states, segments)
     rng = np.random.default_rng(0)
-    tips = torch.tensor(rng.uniform(-0.08, 0.08, size=(args.batch, motion.num_poses, 3)), dtype=torch.float32,
-                        device=device)
+    tips = torch.tensor(
+        rng.uniform(-0.08, 0.08, size=(args.batch, motion.num_poses, 3)), dtype=torch.float32, device=device
+    )
     axes = torch.tensor(rng.normal(size=(args.batch, motion.num_poses, 3)), dtype=torch.float32, device=device)
 
     cases: list[tuple[str, str, Callable[[], object]]] = [
         ("voxelize numpy", f"1 x {len(xyz_np)} points, float64, CPU", lambda: voxelize_points(xyz_np, dir_np, grid)),
         ("voxelize torch", f"1 x {xyz.shape[1]} points", lambda: voxelize_points_torch(xyz[0], dirs[0], grid)),
-        ("voxelize torch batched", f"{args.batch} x {xyz.shape[1]} points",
-         lambda: voxelize_points_torch(xyz, dirs, grid)),
-        ("motion maps", f"{args.batch} motions x K={motion.num_poses} -> [B, 64, 64, 128, K, 2] float32",
-         lambda: motion_map_from_poses(tips, axes, grid, motion)),
-        ("trace segments", f"{args.batch} states x {segments.num_seeds} seeds x {segments.num_vertices} vertices",
-         lambda: trace_segments(states, segments)),
-        ("cd_strand batched", f"{args.batch} states vs goal, {segments.num_seeds} segments each",
-         lambda: cd_strand_batched(pred_segments, goal_segments)),
-        ("trace + cd_strand", "the planner's cost from predicted grids",
-         lambda: cd_strand_batched(trace_segments(states, segments), goal_segments)),
+        (
+            "voxelize torch batched",
+            f"{args.batch} x {xyz.shape[1]} points",
+            lambda: voxelize_points_torch(xyz, dirs, grid),
+        ),
+        (
+            "motion maps",
+            f"{args.batch} motions x K={motion.num_poses} -> [B, 64, 64, 128, K, 2] float32",
+            lambda: motion_map_from_poses(tips, axes, grid, motion),
+        ),
+        (
+            "trace segments",
+            f"{args.batch} states x {segments.num_seeds} seeds x {segments.num_vertices} vertices",
+            lambda: trace_segments(states, segments),
+        ),
+        (
+            "cd_strand batched",
+            f"{args.batch} states vs goal, {segments.num_seeds} segments each",
+            lambda: cd_strand_batched(pred_segments, goal_segments),
+        ),
+        (
+            "trace + cd_strand",
+            "the planner's cost from predicted grids",
+            lambda: cd_strand_batched(trace_segments(states, segments), goal_segments),
+        ),
     ]
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else platform.processor() or "cpu"
     print(f"device {device} ({name}), torch {torch.__version__}, {torch.get_num_threads()} CPU threads")
@@ -107,15 +124,24 @@ def main() -> None:
         times = timed(fn, device, args.warmup, args.repeats)
         median, best = statistics.median(times), min(times)
         print(f"{label:26s} {median:10.2f} {best:9.2f}  {detail}")
-        results.append({"case": label, "median_ms": median, "min_ms": best, "repeats": args.repeats,
-                        "detail": detail})
+        results.append({"case": label, "median_ms": median, "min_ms": best, "repeats": args.repeats, "detail": detail})
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({
-            "device": str(device), "device_name": name, "torch": torch.__version__,
-            "cpu_threads": torch.get_num_threads(), "batch": args.batch, "strands": args.strands,
-            "points": args.points, "results": results,
-        }, indent=1))
+        args.json.write_text(
+            json.dumps(
+                {
+                    "device": str(device),
+                    "device_name": name,
+                    "torch": torch.__version__,
+                    "cpu_threads": torch.get_num_threads(),
+                    "batch": args.batch,
+                    "strands": args.strands,
+                    "points": args.points,
+                    "results": results,
+                },
+                indent=1,
+            )
+        )
         print(f"wrote {args.json}")
 
 

@@ -50,7 +50,7 @@ def main() -> None:
     for worlds in a.worlds:
         if worlds == 1 and device.is_cpu:
             scene = HairScene(hair, cfg, device=a.device)
-            step = lambda target: scene.step(target)  # noqa: E731
+            step = scene.step
             head = scene.solver.head
             q0 = scene.arm_qpos
             kind = "HairScene (MuJoCo C + Warp hair)"
@@ -70,11 +70,20 @@ def main() -> None:
             step(targets(plan, (k + 4) * dt))
         wp.synchronize_device(device)
         sec = (time.perf_counter() - start) / a.steps
-        row = {"worlds": worlds, "kind": kind, "ms_per_step": sec * 1e3, "steps_per_s": 1 / sec,
-               "world_steps_per_s": worlds / sec, "strands": strands, "vertices": vertices}
+        row = {
+            "worlds": worlds,
+            "kind": kind,
+            "ms_per_step": sec * 1e3,
+            "steps_per_s": 1 / sec,
+            "world_steps_per_s": worlds / sec,
+            "strands": strands,
+            "vertices": vertices,
+        }
         rows.append(row)
-        print(f"{kind}: B={worlds:3d} {strands}x{vertices}: {row['ms_per_step']:.2f} ms/step, "
-              f"{row['world_steps_per_s']:.1f} world-steps/s (2 ms MuJoCo steps, 1 hair substep each)")
+        print(
+            f"{kind}: B={worlds:3d} {strands}x{vertices}: {row['ms_per_step']:.2f} ms/step, "
+            f"{row['world_steps_per_s']:.1f} world-steps/s (2 ms MuJoCo steps, 1 hair substep each)"
+        )
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps({"device": a.device, "preset": a.preset, "rows": rows}, indent=1))

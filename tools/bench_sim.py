@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig, SolverOptions
 from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
 from hairbot.demos.sim_stroke import demo_hair, demo_stroke
+from hairbot.sim import HairSolver, SimConfig, SolverOptions
 from hairbot.sim.profile import kernel_times, moving_fraction, query_fraction
 from hairbot.sim.rollout import tool_pose_at
 
@@ -38,9 +38,18 @@ BYTES_PER_PARTICLE_SUBSTEP = 2 * (12 + 12 + 12) + 4 * 4 + 3 * 8 + 2 * 24
 three multipliers written+read; contact record written+read. (The contact grid's sort comes on top.)"""
 
 
-def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: int | None, sleep: bool,
-                cells: int | None, threads: int | None, spacing: float | None, registers: int | None,
-                split: bool) -> HairSolver:
+def make_solver(
+    args: argparse.Namespace,
+    worlds: int,
+    use_graph: bool,
+    lanes: int | None,
+    sleep: bool,
+    cells: int | None,
+    threads: int | None,
+    spacing: float | None,
+    registers: int | None,
+    split: bool,
+) -> HairSolver:
     cfg = SimConfig.preset(args.preset).replace(**{**args.sim, "sleep_at_rest": sleep})
     if spacing is not None:
         cfg = cfg.replace(contact_spacing=spacing)
@@ -48,8 +57,14 @@ def make_solver(args: argparse.Namespace, worlds: int, use_graph: bool, lanes: i
         cfg = cfg.replace(inter_strand_contacts=False)
     hair = demo_hair(args.preset, args.style, args.strands, args.vertices)
     rest = np.repeat(hair.positions[None], worlds, axis=0)
-    options = SolverOptions(use_graph=use_graph, lanes_per_strand=lanes, contact_cells_per_reach=cells,
-                            contact_threads=threads, solve_registers=registers, split_sweep=split)
+    options = SolverOptions(
+        use_graph=use_graph,
+        lanes_per_strand=lanes,
+        contact_cells_per_reach=cells,
+        contact_threads=threads,
+        solve_registers=registers,
+        split_sweep=split,
+    )
     return HairSolver(rest, cfg, twist_gap=hair.twist_gap, device=args.device, options=options)
 
 
@@ -86,44 +101,92 @@ def main() -> None:
     add_demo_hair_arguments(parser)
     parser.add_argument("--worlds", type=int, nargs="+", default=[1])
     parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--from-step", type=int, default=0,
-                        help="time from this step of the demo stroke on (default: where the comb first loads the "
-                             "hair); e.g. 150 for hair that mostly moves, as in a dataset rollout")
-    parser.add_argument("--lanes", type=int, nargs="+", default=[None],
-                        help="CUDA threads per strand to compare (default: the solver's choice)")
-    parser.add_argument("--solve-registers", type=int, nargs="+", default=[0],
-                        help="caps on the strand solve's CUDA registers per thread to compare (0: the compiler's "
-                             "choice; SolverOptions.solve_registers)")
+    parser.add_argument(
+        "--from-step",
+        type=int,
+        default=0,
+        help="time from this step of the demo stroke on (default: where the comb first loads the "
+        "hair); e.g. 150 for hair that mostly moves, as in a dataset rollout",
+    )
+    parser.add_argument(
+        "--lanes",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="CUDA threads per strand to compare (default: the solver's choice)",
+    )
+    parser.add_argument(
+        "--solve-registers",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="caps on the strand solve's CUDA registers per thread to compare (0: the compiler's "
+        "choice; SolverOptions.solve_registers)",
+    )
     parser.add_argument("--no-contacts", action="store_true", help="turn inter-strand contacts off")
-    parser.add_argument("--sleep", nargs="+", choices=("on", "off"), default=["on"],
-                        help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)")
-    parser.add_argument("--contact-cells", type=int, nargs="+", default=[None],
-                        help="contact grid cells per contact distance to compare "
-                             "(SolverOptions.contact_cells_per_reach; default: the solver's choice)")
-    parser.add_argument("--contact-threads", type=int, nargs="+", default=[None],
-                        help="threads per particle in the contact pass to compare (SolverOptions.contact_threads)")
-    parser.add_argument("--split-sweep", nargs="+", choices=("on", "off"), default=["off"],
-                        help="SolverOptions.split_sweep: the follow-the-leader sweep in its own kernel "
-                             "(both: compare)")
-    parser.add_argument("--contact-spacing", type=float, nargs="+", default=[None],
-                        help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: "
-                             "the preset's)")
-    parser.add_argument("--graph", choices=["on", "off"], nargs="+", default=["on", "off"],
-                        help="CUDA graph capture of the step (both: compare in one run; per-kernel times come from "
-                             "the 'off' rows)")
-    parser.add_argument("--sim", type=sim_overrides, default={},
-                        help="SimConfig overrides (a JSON object), e.g. '{\"max_speed\": 0}'")
+    parser.add_argument(
+        "--sleep",
+        nargs="+",
+        choices=("on", "off"),
+        default=["on"],
+        help="SimConfig.sleep_at_rest: resting strands skip the solve (both: compare in one run)",
+    )
+    parser.add_argument(
+        "--contact-cells",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="contact grid cells per contact distance to compare "
+        "(SolverOptions.contact_cells_per_reach; default: the solver's choice)",
+    )
+    parser.add_argument(
+        "--contact-threads",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="threads per particle in the contact pass to compare (SolverOptions.contact_threads)",
+    )
+    parser.add_argument(
+        "--split-sweep",
+        nargs="+",
+        choices=("on", "off"),
+        default=["off"],
+        help="SolverOptions.split_sweep: the follow-the-leader sweep in its own kernel (both: compare)",
+    )
+    parser.add_argument(
+        "--contact-spacing",
+        type=float,
+        nargs="+",
+        default=[None],
+        help="SimConfig.contact_spacing values to compare (0: every particle in contact; default: the preset's)",
+    )
+    parser.add_argument(
+        "--graph",
+        choices=["on", "off"],
+        nargs="+",
+        default=["on", "off"],
+        help="CUDA graph capture of the step (both: compare in one run; per-kernel times come from the 'off' rows)",
+    )
+    parser.add_argument(
+        "--sim", type=sim_overrides, default={}, help="SimConfig overrides (a JSON object), e.g. '{\"max_speed\": 0}'"
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device)
     rows = []
-    configs = [(w, g, lanes, sleep == "on", cells, threads, spacing, regs or None, split == "on")
-               for w in args.worlds for split in args.split_sweep
-               for lanes in (args.lanes if device.is_cuda else [None])
-               for regs in (args.solve_registers if device.is_cuda else [0]) for sleep in args.sleep
-               for cells in args.contact_cells for threads in args.contact_threads
-               for spacing in args.contact_spacing for g in ([mode == "on" for mode in args.graph] if device.is_cuda else [False])]
+    configs = [
+        (w, g, lanes, sleep == "on", cells, threads, spacing, regs or None, split == "on")
+        for w in args.worlds
+        for split in args.split_sweep
+        for lanes in (args.lanes if device.is_cuda else [None])
+        for regs in (args.solve_registers if device.is_cuda else [0])
+        for sleep in args.sleep
+        for cells in args.contact_cells
+        for threads in args.contact_threads
+        for spacing in args.contact_spacing
+        for g in ([mode == "on" for mode in args.graph] if device.is_cuda else [False])
+    ]
     for worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, split in configs:
         solver = make_solver(args, worlds, use_graph, lanes, sleep, cells, threads, spacing, registers, split)
         sec, contact_step, first_timed = timed_steps(solver, args.steps, args.from_step)

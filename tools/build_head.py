@@ -1,7 +1,7 @@
 """Build the mannequin head assets (mesh, signed distance grid, regions) from the implicit source.
 
-    python tools/build_head.py            # writes models/head/head.npz, head.stl
-    python tools/build_head.py --voxel 0.004 --out /tmp/head   # coarser, elsewhere
+python tools/build_head.py            # writes models/head/head.npz, head.stl
+python tools/build_head.py --voxel 0.004 --out /tmp/head   # coarser, elsewhere
 """
 
 from __future__ import annotations
@@ -25,9 +25,11 @@ def main() -> None:
     write_stl(head, args.out / "head.stl")
     lo, hi = head.bounds
     size = (hi - lo) * 100
-    print(f"head: {len(head.vertices)} vertices, {len(head.faces)} faces, grid {head.sdf_grid.shape} "
-          f"@ {args.voxel * 1000:.1f} mm; size {size[0]:.1f} x {size[1]:.1f} x {size[2]:.1f} cm "
-          f"(w x d x h); {time.perf_counter() - t0:.1f} s -> {args.out}")
+    print(
+        f"head: {len(head.vertices)} vertices, {len(head.faces)} faces, grid {head.sdf_grid.shape} "
+        f"@ {args.voxel * 1000:.1f} mm; size {size[0]:.1f} x {size[1]:.1f} x {size[2]:.1f} cm "
+        f"(w x d x h); {time.perf_counter() - t0:.1f} s -> {args.out}"
+    )
 
 
 if __name__ == "__main__":

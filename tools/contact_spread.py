@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
 from hairbot.data.store import write_json
+from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.errors import ConfigError
 from hairbot.sim import HairSolver, SimConfig, checks, contacts
-from hairbot.commands.args import add_demo_hair_arguments, sim_overrides
-from hairbot.demos.sim_stroke import demo_hair, demo_stroke
 from hairbot.sim.rollout import tool_pose_at
 from hairbot.state.motion import distance_to_tool_poses
 from hairbot.stroke import Stroke
@@ -33,8 +33,9 @@ NEAR_M = 0.01
 """A strand is near the comb's path when a rest vertex lies within this of it, m."""
 
 
-def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: float = 0.002,
-           far_m: float = 0.05) -> list[dict]:
+def spread(
+    solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: float = 0.002, far_m: float = 0.05
+) -> list[dict]:
     """Run the first world along `stroke` for `steps` steps; a row of counts every `every` steps."""
     dt = solver.config.dt
     rest = solver.rest_positions()[0]  # [S, N, 3], head frame
@@ -58,17 +59,19 @@ def spread(solver: HairSolver, stroke: Stroke, steps: int, every: int, moved_m: 
         moved = displacement > moved_m
         x, x_start = solver.x.numpy(), solver.x_start.numpy()
         state = solver.get_state()
-        rows.append({
-            "step": k,
-            "moved": int(moved.sum()),
-            "moved_far": int((moved & (to_path > far_m)).sum()),
-            "near": int((to_path < NEAR_M).sum()),
-            "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > contacts.MOVING_M).sum()),
-            "gravity_strands": int(state.gravity_on[0].sum()),
-            "resting_strands": int(state.resting[0].sum()),
-            "fastest_m_s": float(np.linalg.norm(state.velocities[0], axis=-1).max()),
-            "largest_displacement_m": float(displacement.max()),
-        })
+        rows.append(
+            {
+                "step": k,
+                "moved": int(moved.sum()),
+                "moved_far": int((moved & (to_path > far_m)).sum()),
+                "near": int((to_path < NEAR_M).sum()),
+                "moving_particles": int((np.linalg.norm(x - x_start, axis=1) > contacts.MOVING_M).sum()),
+                "gravity_strands": int(state.gravity_on[0].sum()),
+                "resting_strands": int(state.resting[0].sum()),
+                "fastest_m_s": float(np.linalg.norm(state.velocities[0], axis=-1).max()),
+                "largest_displacement_m": float(displacement.max()),
+            }
+        )
     return rows
 
 
@@ -79,8 +82,9 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=10)
     parser.add_argument("--moved-m", type=float, default=0.002, help="a strand moved when a vertex moved this far")
     parser.add_argument("--far-m", type=float, default=0.05, help="far: every vertex this far from the path")
-    parser.add_argument("--sim", type=sim_overrides, default={},
-                        help='SimConfig overrides, e.g. \'{"hair_friction": 0}\'')
+    parser.add_argument(
+        "--sim", type=sim_overrides, default={}, help="SimConfig overrides, e.g. '{\"hair_friction\": 0}'"
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     if args.steps < 1 or args.every < 1:
@@ -94,15 +98,26 @@ def main() -> None:
     strands = solver.num_strands
     rows = spread(solver, demo_stroke(solver.head), args.steps, args.every, args.moved_m, args.far_m)
     for r in rows:
-        print(f"step {r['step']:4d}: {r['moved']:5d} of {strands} strands moved > {args.moved_m * 1e3:g} mm, "
-              f"{r['moved_far']:5d} of them > {args.far_m * 1e2:g} cm from the comb's path; {r['near']:5d} "
-              f"strands within {NEAR_M * 1e2:g} cm of it; {r['moving_particles']} particles moving, "
-              f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep; fastest particle "
-              f"{r['fastest_m_s']:.2f} m/s, largest displacement {r['largest_displacement_m'] * 1e3:.0f} mm",
-              flush=True)
+        print(
+            f"step {r['step']:4d}: {r['moved']:5d} of {strands} strands moved > {args.moved_m * 1e3:g} mm, "
+            f"{r['moved_far']:5d} of them > {args.far_m * 1e2:g} cm from the comb's path; {r['near']:5d} "
+            f"strands within {NEAR_M * 1e2:g} cm of it; {r['moving_particles']} particles moving, "
+            f"{r['gravity_strands']} strands with gravity, {r['resting_strands']} asleep; fastest particle "
+            f"{r['fastest_m_s']:.2f} m/s, largest displacement {r['largest_displacement_m'] * 1e3:.0f} mm",
+            flush=True,
+        )
     if args.json:
-        write_json(args.json, {"preset": args.preset, "style": args.style, "device": args.device, "sim": args.sim,
-                               "strands": strands, "rows": rows})
+        write_json(
+            args.json,
+            {
+                "preset": args.preset,
+                "style": args.style,
+                "device": args.device,
+                "sim": args.sim,
+                "strands": strands,
+                "rows": rows,
+            },
+        )
 
 
 if __name__ == "__main__":

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hairbot.sim import HairSolver, SimConfig, contacts
 from hairbot.commands.args import add_demo_hair_arguments
 from hairbot.demos.sim_stroke import demo_hair, demo_stroke
+from hairbot.sim import HairSolver, SimConfig, contacts
 from hairbot.sim.rollout import tool_pose_at
 
 
@@ -68,16 +68,21 @@ def workload(solver: HairSolver, cells_per_reach: int = 1) -> dict:
     xs = wp.array(x, dtype=wp.vec3, device=dev)
     xp = wp.array(predicted, dtype=wp.vec3, device=dev)
     strides = solver.contact_grid.strides.numpy() if solver.contact_grid is not None else None
-    grid = contacts.ContactGrid(solver.num_worlds, solver.num_strands, solver.num_vertices, cfg.particle_radius, dev,
-                                cells_per_reach, strides)
+    grid = contacts.ContactGrid(
+        solver.num_worlds, solver.num_strands, solver.num_vertices, cfg.particle_radius, dev, cells_per_reach, strides
+    )
     grid.build(xp, xs, solver.inv_mass)
     out = wp.zeros(len(x), dtype=wp.vec3, device=dev)
     wp.launch(count_contacts, grid.count, inputs=[grid.sorted, cfg.particle_radius, out], device=dev)
     counts = out.numpy()
     moving = counts[:, 0] > 0
-    stats = {"particles": len(x), "in_contact": grid.count, "moving": int(moving.sum()),
-             "gravity_strands": int(solver.gravity_on.numpy().sum()),
-             "resting_strands": int(solver.resting.numpy().sum())}
+    stats = {
+        "particles": len(x),
+        "in_contact": grid.count,
+        "moving": int(moving.sum()),
+        "gravity_strands": int(solver.gravity_on.numpy().sum()),
+        "resting_strands": int(solver.resting.numpy().sum()),
+    }
     for k, name in enumerate(("candidates", "within_2r", "contacts")):
         c = counts[moving, k] if moving.any() else np.zeros(1)
         stats[name] = {"mean": float(c.mean()), "p95": float(np.percentile(c, 95)), "max": float(c.max())}
@@ -107,15 +112,29 @@ def main() -> None:
             row = {"step": k, **workload(solver, args.contact_cells)}
             rows.append(row)
             c = row["candidates"]
-            print(f"step {k:4d}: {row['moving']:7d} of {row['particles']} particles query the grid "
-                  f"({row['gravity_strands']} strands with gravity, {row['resting_strands']} asleep); per query "
-                  f"{c['mean']:.0f} candidates (p95 {c['p95']:.0f}, max {c['max']:.0f}), "
-                  f"{row['within_2r']['mean']:.0f} within 2 r, {row['contacts']['mean']:.1f} contacts; "
-                  f"{row['candidate_checks']:.3g} candidate checks", flush=True)
+            print(
+                f"step {k:4d}: {row['moving']:7d} of {row['particles']} particles query the grid "
+                f"({row['gravity_strands']} strands with gravity, {row['resting_strands']} asleep); per query "
+                f"{c['mean']:.0f} candidates (p95 {c['p95']:.0f}, max {c['max']:.0f}), "
+                f"{row['within_2r']['mean']:.0f} within 2 r, {row['contacts']['mean']:.1f} contacts; "
+                f"{row['candidate_checks']:.3g} candidate checks",
+                flush=True,
+            )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"preset": args.preset, "style": args.style, "device": args.device,
-                                         "strands": strands, "vertices": vertices, "rows": rows}, indent=1))
+        args.json.write_text(
+            json.dumps(
+                {
+                    "preset": args.preset,
+                    "style": args.style,
+                    "device": args.device,
+                    "strands": strands,
+                    "vertices": vertices,
+                    "rows": rows,
+                },
+                indent=1,
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ def _sections(elf: bytes) -> list[tuple[str, int, int, int]]:
 
 
 def _cstring(elf: bytes, offset: int) -> str:
-    return elf[offset:elf.index(b"\0", offset)].decode()
+    return elf[offset : elf.index(b"\0", offset)].decode()
 
 
 def kernel_resources(cubin: bytes) -> dict[str, dict[str, int]]:
@@ -48,12 +48,14 @@ def kernel_resources(cubin: bytes) -> dict[str, dict[str, int]]:
     sections = _sections(cubin)
     symtab = next(s for s in sections if s[0] == ".symtab")
     strings = sections[symtab[3]][1]
-    symbols = [_cstring(cubin, strings + struct.unpack_from("<I", cubin, symtab[1] + 24 * k)[0])
-               for k in range(symtab[2] // 24)]
+    symbols = [
+        _cstring(cubin, strings + struct.unpack_from("<I", cubin, symtab[1] + 24 * k)[0])
+        for k in range(symtab[2] // 24)
+    ]
     found: dict[str, dict[str, int]] = {}
     for name, offset, size, _ in sections:
         if name.startswith(".text."):
-            found.setdefault(name[len(".text."):], {})["code_bytes"] = size
+            found.setdefault(name[len(".text.") :], {})["code_bytes"] = size
         if not name.startswith(".nv.info"):
             continue
         p = offset
@@ -80,8 +82,9 @@ def kernel_modules(name: str) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("module", nargs="?", default="hairbot.sim.kernels",
-                        help="Python module or package holding kernels")
+    parser.add_argument(
+        "module", nargs="?", default="hairbot.sim.kernels", help="Python module or package holding kernels"
+    )
     parser.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100/H200)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
@@ -102,8 +105,10 @@ def main() -> None:
         short = re.sub(r"_cuda_kernel_forward$", "", name)
         r["max_threads_per_sm"] = min(MAX_THREADS_PER_SM, REGISTERS_PER_SM // max(r["registers"], 1))
         rows[short] = r
-        print(f"{short:50s} {r['registers']:4d} registers  {r.get('frame_bytes', 0):5d} B stack  "
-              f"{r.get('code_bytes', 0):7d} B code  <= {r['max_threads_per_sm']} threads/SM")
+        print(
+            f"{short:50s} {r['registers']:4d} registers  {r.get('frame_bytes', 0):5d} B stack  "
+            f"{r.get('code_bytes', 0):7d} B code  <= {r['max_threads_per_sm']} threads/SM"
+        )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"module": args.module, "arch": args.arch, "kernels": rows}, indent=1))

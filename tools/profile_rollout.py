@@ -21,11 +21,11 @@ from pathlib import Path
 
 import warp as wp
 
+from hairbot.commands.args import sim_overrides
 from hairbot.data import preset_config, work_units
 from hairbot.data.generate import sample_unit, step_unit, unit_solver
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import TRAIN_STYLES
-from hairbot.commands.args import sim_overrides
 from hairbot.sim.profile import kernel_times, moving_fraction
 
 
@@ -48,16 +48,23 @@ def main() -> None:
         parser.error("--every must be >= 1")
     wp.config.log_level = wp.LOG_WARNING
 
-    overrides = {"strokes_per_world": 1, **{k: v for k, v in (("worlds", args.worlds), ("strands", args.strands),
-                                                             ("vertices", args.vertices)) if v is not None}}
+    overrides = {
+        "strokes_per_world": 1,
+        **{
+            k: v
+            for k, v in (("worlds", args.worlds), ("strands", args.strands), ("vertices", args.vertices))
+            if v is not None
+        },
+    }
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
     if args.sim is not None:
         overrides["sim"] = args.sim
     try:
         probe = preset_config(args.preset, styles=(args.style,), motions=1, seed=args.seed, **overrides)
-        config = preset_config(args.preset, styles=(args.style,), motions=probe.motions_per_unit, seed=args.seed,
-                               **overrides)
+        config = preset_config(
+            args.preset, styles=(args.style,), motions=probe.motions_per_unit, seed=args.seed, **overrides
+        )
     except ConfigError as exc:
         parser.error(str(exc))
     hair, _, plan = sample_unit(config, work_units(config)[0])
@@ -66,9 +73,11 @@ def main() -> None:
         parser.error(f"--at {outside}: the unit runs steps 1-{plan.steps}, and step 1 (compiling) is not timed")
     solver = unit_solver(config, plan, hair, args.device)
     last_step = plan.world_steps
-    print(f"{args.preset} on {args.device}: {config.strands} x {config.vertices} strands of {args.style}, "
-          f"{plan.worlds} worlds, {plan.steps} steps ({config.tool_path} tool path); "
-          f"{int(last_step.sum())} world-steps simulated")
+    print(
+        f"{args.preset} on {args.device}: {config.strands} x {config.vertices} strands of {args.style}, "
+        f"{plan.worlds} worlds, {plan.steps} steps ({config.tool_path} tool path); "
+        f"{int(last_step.sum())} world-steps simulated"
+    )
 
     timeline, kernels = [], {}
     window, window_start = 0.0, 2
@@ -84,15 +93,23 @@ def main() -> None:
             state = solver.get_state()
             kernels[step] = kernel_times(solver)
             solver.set_state(state)
-            print(f"  kernels at step {step}: " + ", ".join(f"{k} {v:.2f} ms" for k, v in kernels[step].items()
-                                                          if v >= 0.01))
+            print(
+                f"  kernels at step {step}: "
+                + ", ".join(f"{k} {v:.2f} ms" for k, v in kernels[step].items() if v >= 0.01)
+            )
         if step % args.every == 0 or step == plan.steps:
             running = int((last_step >= step).sum())
-            row = {"steps": [window_start, step], "ms_per_step": 1e3 * window / (step - window_start + 1),
-                   "worlds_running": running, "moving_fraction": moving_fraction(solver)}
+            row = {
+                "steps": [window_start, step],
+                "ms_per_step": 1e3 * window / (step - window_start + 1),
+                "worlds_running": running,
+                "moving_fraction": moving_fraction(solver),
+            }
             timeline.append(row)
-            print(f"  steps {window_start:4d}-{step:4d}: {row['ms_per_step']:8.2f} ms/step, {running:3d} worlds "
-                  f"running, {100 * row['moving_fraction']:3.0f} % of the particles moving")
+            print(
+                f"  steps {window_start:4d}-{step:4d}: {row['ms_per_step']:8.2f} ms/step, {running:3d} worlds "
+                f"running, {100 * row['moving_fraction']:3.0f} % of the particles moving"
+            )
             window, window_start = 0.0, step + 1
         clock = time.perf_counter()
 
@@ -101,12 +118,24 @@ def main() -> None:
     print(f"  {total_ms / 1e3:.1f} s for steps 2-{plan.steps}: {1e3 * world_steps / total_ms:.1f} world-steps/s")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({
-            "machine": platform.processor() or platform.machine(), "device": args.device, "preset": args.preset,
-            "style": args.style, "worlds": plan.worlds, "steps": plan.steps, "tool_path": config.tool_path,
-            "sim": config.to_dict()["sim"], "world_steps_per_s": 1e3 * world_steps / total_ms,
-            "timeline": timeline, "kernel_ms_per_step": {str(k): v for k, v in kernels.items()},
-        }, indent=1))
+        args.json.write_text(
+            json.dumps(
+                {
+                    "machine": platform.processor() or platform.machine(),
+                    "device": args.device,
+                    "preset": args.preset,
+                    "style": args.style,
+                    "worlds": plan.worlds,
+                    "steps": plan.steps,
+                    "tool_path": config.tool_path,
+                    "sim": config.to_dict()["sim"],
+                    "world_steps_per_s": 1e3 * world_steps / total_ms,
+                    "timeline": timeline,
+                    "kernel_ms_per_step": {str(k): v for k, v in kernels.items()},
+                },
+                indent=1,
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -56,13 +56,16 @@ def main() -> None:
     head = default_head()
     pinned = config.sim.pinned_vertices
     solver = HairSolver(rest[None], config.sim, twist_gap=hair.twist_gap, device=args.device)
-    solver.set_tool(plan.tool_tip[w:w + 1, 0], plan.tool_axis[w:w + 1, 0], active=False, teleport=True)
-    print(f"{args.unit} world {w} on {args.device}: {last} steps, states {sorted(recorded.values())} at steps "
-          f"{sorted(recorded)}")
+    solver.set_tool(plan.tool_tip[w : w + 1, 0], plan.tool_axis[w : w + 1, 0], active=False, teleport=True)
+    print(
+        f"{args.unit} world {w} on {args.device}: {last} steps, states {sorted(recorded.values())} at steps "
+        f"{sorted(recorded)}"
+    )
     states = []
     for step in range(1, max(last, args.save_at or 0) + 1):
-        solver.set_tool(plan.tool_tip[w:w + 1, step], plan.tool_axis[w:w + 1, step],
-                        active=plan.tool_active[w:w + 1, step])
+        solver.set_tool(
+            plan.tool_tip[w : w + 1, step], plan.tool_axis[w : w + 1, step], active=plan.tool_active[w : w + 1, step]
+        )
         try:
             solver.step()
         except SimulationDiverged as exc:
@@ -73,18 +76,28 @@ def main() -> None:
             x = solver.positions("head")[0]
             stretch, depth = checks.max_stretch(x, rest), checks.head_penetration(head, x, pinned)
             state = recorded.get(step)
-            print(f"step {step:5d} {'state ' + str(state) if state is not None else '':>10s}: stretch "
-                  f"{100 * stretch:6.2f} %  head penetration {1000 * depth:5.2f} mm  comb load {force:6.2f} N")
+            print(
+                f"step {step:5d} {'state ' + str(state) if state is not None else '':>10s}: stretch "
+                f"{100 * stretch:6.2f} %  head penetration {1000 * depth:5.2f} mm  comb load {force:6.2f} N"
+            )
             if state is not None:
-                states.append({"state": state, "step": step, "stretch": stretch, "penetration_m": depth,
-                               "force_n": force})
+                states.append(
+                    {"state": state, "step": step, "stretch": stretch, "penetration_m": depth, "force_n": force}
+                )
             if step == args.save_at:
-                np.savez(args.out, positions=x, rest=rest, step=step, tool_tip=plan.tool_tip[w, step],
-                         tool_axis=plan.tool_axis[w, step])
+                np.savez(
+                    args.out,
+                    positions=x,
+                    rest=rest,
+                    step=step,
+                    tool_tip=plan.tool_tip[w, step],
+                    tool_axis=plan.tool_axis[w, step],
+                )
                 print(f"saved {args.out}")
     if args.json is not None:
-        args.json.write_text(json.dumps({"unit": args.unit, "world": w, "device": args.device, "states": states},
-                                        indent=1))
+        args.json.write_text(
+            json.dumps({"unit": args.unit, "world": w, "device": args.device, "states": states}, indent=1)
+        )
 
 
 if __name__ == "__main__":

@@ -42,8 +42,13 @@ def add_demo_hair_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_verbose_argument(parser: argparse.ArgumentParser, default: object = False) -> None:
     """-v / --verbose: let Warp print its banner and module-load lines (to stderr and stdout)."""
-    parser.add_argument("-v", "--verbose", action="store_true", default=default,
-                        help="show Warp's start-up banner and kernel-load lines (quiet by default)")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        default=default,
+        help="show Warp's start-up banner and kernel-load lines (quiet by default)",
+    )
 
 
 # --- checks run before any work ----------------------------------------------------------------------------
@@ -99,8 +104,9 @@ def check_device(device: str, option: str = "--device") -> str:
     count = wp.get_cuda_device_count()
     ordinal = 0 if text == "cuda" else int(text[5:])
     if count == 0:
-        raise ConfigError(f"{option} {text}: Warp finds no CUDA device on this machine (no GPU or no NVIDIA "
-                          f"driver); use --device cpu")
+        raise ConfigError(
+            f"{option} {text}: Warp finds no CUDA device on this machine (no GPU or no NVIDIA driver); use --device cpu"
+        )
     if ordinal >= count:
         raise ConfigError(f"{option} {text}: this machine has {count} CUDA device(s), cuda:0..cuda:{count - 1}")
     return text

@@ -19,8 +19,12 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("data", help="generate, summarise and render the combing dataset",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "data",
+        help="generate, summarise and render the combing dataset",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="data_command", required=True)
 
     gen = sub.add_parser("generate", help="generate (or resume) a dataset")
@@ -31,13 +35,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--shard", default=None, help="i/n: do every n-th unit from the i-th (default: $RANK/$WORLD_SIZE)")
     gen.add_argument("--device", default="cpu", help="cpu | cuda:0 | cuda (= cuda:$LOCAL_RANK)")
-    gen.add_argument("--kinematic-only", action="store_true",
-                     help="drive the hair with the sampled stroke, not the checked arm trajectory (same checks)")
+    gen.add_argument(
+        "--kinematic-only",
+        action="store_true",
+        help="drive the hair with the sampled stroke, not the checked arm trajectory (same checks)",
+    )
     gen.add_argument("--worlds", type=int, default=None, help="hair worlds per unit (batched in one solver)")
     gen.add_argument("--strands", type=int, default=None, help="strands per hairstyle (default from the preset)")
     gen.add_argument("--vertices", type=int, default=None, help="vertices per strand (default from the preset)")
-    gen.add_argument("--config", type=Path, default=None,
-                     help="JSON of GenerateConfig fields to override (nested: sim, sampler, filters, grid)")
+    gen.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="JSON of GenerateConfig fields to override (nested: sim, sampler, filters, grid)",
+    )
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     gen.set_defaults(func=run_generate)
 
@@ -65,7 +76,8 @@ def run_generate(args: argparse.Namespace) -> int:
             overrides = json.loads(args.config.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise ConfigError(
-                f"--config {args.config}: expected a JSON object of GenerateConfig fields ({exc})") from None
+                f"--config {args.config}: expected a JSON object of GenerateConfig fields ({exc})"
+            ) from None
         if not isinstance(overrides, dict):
             raise ConfigError(f"--config {args.config}: expected a JSON object, received {type(overrides).__name__}")
     for key, value in (("worlds", args.worlds), ("strands", args.strands), ("vertices", args.vertices)):
@@ -73,10 +85,16 @@ def run_generate(args: argparse.Namespace) -> int:
             overrides[key] = value
     if args.kinematic_only:
         overrides["tool_path"] = "stroke"
-    config = preset_config(args.preset, styles=parse_styles(args.styles), motions=args.motions, seed=args.seed,
-                           **overrides)
-    summary = generate_dataset(config, args.out, shard=resolve_shard(args.shard), device=resolve_device(args.device),
-                               progress=not args.no_progress)
+    config = preset_config(
+        args.preset, styles=parse_styles(args.styles), motions=args.motions, seed=args.seed, **overrides
+    )
+    summary = generate_dataset(
+        config,
+        args.out,
+        shard=resolve_shard(args.shard),
+        device=resolve_device(args.device),
+        progress=not args.no_progress,
+    )
     print_summary(summary)
     return 0
 
@@ -91,8 +109,9 @@ def parse_styles(text: str) -> tuple[str, ...]:
     for part in (p.strip() for p in text.split(",") if p.strip()):
         names.extend(groups.get(part, (part,)))
     if not names:
-        raise ConfigError(f"--styles: expected comma-separated style names or one of {sorted(groups)}, "
-                          f"received {text!r}")
+        raise ConfigError(
+            f"--styles: expected comma-separated style names or one of {sorted(groups)}, received {text!r}"
+        )
     return tuple(dict.fromkeys(names))
 
 
@@ -132,11 +151,14 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"{info['root']}: {u['complete']}/{u['expected']} units complete" + (missing if u["missing"] else ""))
     header = f"{'':36} {'units':>5} {'strokes':>7} {'states':>6} {'candidates':>10} {'kept':>6}"
     print(header)
-    rows = [(f"split {sp}", e) for sp, e in info["splits"].items()] + [(f"  {s} ({e['split']})", e)
-                                                                     for s, e in info["styles"].items()]
+    rows = [(f"split {sp}", e) for sp, e in info["splits"].items()] + [
+        (f"  {s} ({e['split']})", e) for s, e in info["styles"].items()
+    ]
     for label, e in rows + [("total", info["totals"])]:
-        print(f"{label:36} {e['units']:>5} {e['strokes']:>7} {e['valid_states']:>6} {e['candidates']:>10} "
-              f"{e['transitions']:>6}")
+        print(
+            f"{label:36} {e['units']:>5} {e['strokes']:>7} {e['valid_states']:>6} {e['candidates']:>10} "
+            f"{e['transitions']:>6}"
+        )
     t = info["totals"]
     print("filtered: " + (", ".join(f"{k} {v}" for k, v in t["filtered"].items()) or "none"))
     print("rejected strokes: " + (", ".join(f"{k} {v}" for k, v in t["rejected_strokes"].items()) or "none"))
@@ -162,21 +184,33 @@ def run_show(args: argparse.Namespace) -> int:
     grid = data.shards.grid
 
     def state(prefix: str) -> HairState:
-        return HairState(occupancy=item[f"{prefix}occupancy"].numpy(), orientation=item[f"{prefix}orientation"].numpy(),
-                         grid=grid)
+        return HairState(
+            occupancy=item[f"{prefix}occupancy"].numpy(), orientation=item[f"{prefix}orientation"].numpy(), grid=grid
+        )
 
     before, after = state(""), state("next_")
-    motion = Stroke(tips=item["key_tips"].double().numpy(), axes=item["key_axes"].double().numpy(),
-                    duration_s=max(float(item["duration_s"]), 1e-3))
+    motion = Stroke(
+        tips=item["key_tips"].double().numpy(),
+        axes=item["key_axes"].double().numpy(),
+        duration_s=max(float(item["duration_s"]), 1e-3),
+    )
     path, row = data.locate(args.index)
-    top = tile([render_state(before, scale=args.scale, title=f"#{args.index} before"),
-                render_motion(before, motion, scale=args.scale),
-                render_state(after, scale=args.scale, title="after")], columns=3)
+    top = tile(
+        [
+            render_state(before, scale=args.scale, title=f"#{args.index} before"),
+            render_motion(before, motion, scale=args.scale),
+            render_state(after, scale=args.scale, title="after"),
+        ],
+        columns=3,
+    )
     diff = render_comparison(before, after, scale=args.scale, titles=("before", "after"))
     image = np.full((top.shape[0] + diff.shape[0], max(top.shape[1], diff.shape[1]), 3), 255, np.uint8)
     image[: top.shape[0], : top.shape[1]] = top
     image[top.shape[0] :, : diff.shape[1]] = diff
     save_png(args.out, image)
-    print(f"{args.out}: transition {args.index} = {path.name} row {row} ({item['style']}, "
-          f"{float(item['duration_s']):.2f} s of combing)", file=sys.stdout)
+    print(
+        f"{args.out}: transition {args.index} = {path.name} row {row} ({item['style']}, "
+        f"{float(item['duration_s']):.2f} s of combing)",
+        file=sys.stdout,
+    )
     return 0

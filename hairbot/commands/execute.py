@@ -38,21 +38,32 @@ MOVED_M = 0.005
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("execute", help="plan a stroke on the UFactory 850, check it, optionally run it",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "execute",
+        help="plan a stroke on the UFactory 850, check it, optionally run it",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--stroke", type=Path, required=True, help="stroke file (JSON, head frame; see hairbot.stroke)")
     p.add_argument("--robot-ip", default=None, help="controller IP: plan from the arm's measured configuration")
     p.add_argument("--execute", action="store_true", help="move the real arm (needs --robot-ip)")
-    p.add_argument("--sim", action="store_true",
-                   help="execute in the simulated scene (MuJoCo arm + Warp hair) instead of a dry run")
+    p.add_argument(
+        "--sim",
+        action="store_true",
+        help="execute in the simulated scene (MuJoCo arm + Warp hair) instead of a dry run",
+    )
     p.add_argument("--style", default="short_crop", help="--sim: hairstyle preset on the mannequin")
     p.add_argument("--device", default="cpu", help="--sim: Warp device of the hair (cpu | cuda:0)")
     p.add_argument("--out", type=Path, default=None, help="--sim: write the hair before/after (.npz, .png) here")
     p.add_argument("--yes", action="store_true", help="do not ask before moving the arm")
     p.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the plan and checks here")
     p.add_argument("--rate-hz", type=float, default=100.0, help="control rate of the trajectory (default 100)")
-    p.add_argument("--q-start", default=None, metavar="Q1,...,Q6",
-                   help="start configuration in radians for a dry run without --robot-ip (default: home)")
+    p.add_argument(
+        "--q-start",
+        default=None,
+        metavar="Q1,...,Q6",
+        help="start configuration in radians for a dry run without --robot-ip (default: home)",
+    )
     p.add_argument("--no-progress", action="store_true", help="--sim: no progress bar (on stderr)")
     p.set_defaults(func=run)
 
@@ -152,8 +163,9 @@ def run(args: argparse.Namespace) -> int:
             from hairbot.executors import ExecutionError
 
             where = "reached the safe pose" if result.recovered_to_safe_pose else "arm stopped"
-            raise ExecutionError(f"aborted after {result.samples_sent} of {len(checked.t)} samples: "
-                                 f"{result.aborted_reason} ({where})")
+            raise ExecutionError(
+                f"aborted after {result.samples_sent} of {len(checked.t)} samples: {result.aborted_reason} ({where})"
+            )
         print(f"executed {result.samples_sent} samples in {result.duration_s:.2f} s")
         return 0
     finally:
@@ -165,10 +177,10 @@ def _run_in_sim(checked, args: argparse.Namespace) -> dict:
     import numpy as np
     from tqdm import tqdm
 
+    from hairbot.executors.sim import SimExecutor
     from hairbot.hair.io import save_hair
     from hairbot.hair.render import render_views, save_png
     from hairbot.hair.styles import make_hairstyle
-    from hairbot.executors.sim import SimExecutor
     from hairbot.scene.hair_scene import HairScene
 
     hair = make_hairstyle(args.style, num_strands=SIM_STRANDS, num_vertices=SIM_VERTICES)
@@ -196,8 +208,10 @@ def sim_report_line(completed: bool, reason: str, force_n, moved) -> str:
 
     force_n, moved = np.asarray(force_n, dtype=float), np.asarray(moved, dtype=bool)
     peak = float(force_n.max()) if force_n.size else 0.0
-    return (f"sim: {'completed' if completed else 'ABORTED: ' + reason}; {force_n.size} steps, max hair force "
-            f"{format_force(peak)}, {int(moved.sum())} of {moved.size} strands moved > {MOVED_M * 1000:g} mm")
+    return (
+        f"sim: {'completed' if completed else 'ABORTED: ' + reason}; {force_n.size} steps, max hair force "
+        f"{format_force(peak)}, {int(moved.sum())} of {moved.size} strands moved > {MOVED_M * 1000:g} mm"
+    )
 
 
 def format_force(newton: float) -> str:
@@ -209,8 +223,10 @@ def format_force(newton: float) -> str:
 
 
 def _confirm(ip: str, checked) -> bool:
-    prompt = (f"Move the UFactory 850 at {ip} through {len(checked.t)} samples ({checked.trajectory.duration_s:.1f} s)? "
-              "Type 'yes' to continue: ")
+    prompt = (
+        f"Move the UFactory 850 at {ip} through {len(checked.t)} samples ({checked.trajectory.duration_s:.1f} s)? "
+        "Type 'yes' to continue: "
+    )
     try:
         return input(prompt).strip().lower() in ("y", "yes")
     except EOFError:
@@ -237,10 +253,11 @@ def _print_plan(stroke, checked) -> None:
     for label, info in checked.timing_info.items():
         if info.get("stretch", 1.0) > 1.0 + 1e-6:
             print(f"  {label} slowed x{info['stretch']:.2f} ({info.get('limited_by') or 'limits'})")
-    print(f"planning: {ms['total']:.1f} ms (IK {ms['ik']:.1f}, timing {ms['timing']:.1f}, safety {ms['safety']:.1f}); "
-          f"{checked.ik_iterations} IK iterations")
+    print(
+        f"planning: {ms['total']:.1f} ms (IK {ms['ik']:.1f}, timing {ms['timing']:.1f}, safety {ms['safety']:.1f}); "
+        f"{checked.ik_iterations} IK iterations"
+    )
     print("checks:")
     for line in checked.report.lines():
         print("  " + line)
     sys.stdout.flush()
-

@@ -21,7 +21,9 @@ _NPY_MAGIC = b"\x93NUMPY"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "show", help="render a hair state (or strands) to PNG", description=__doc__,
+        "show",
+        help="render a hair state (or strands) to PNG",
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("input", type=Path, help="HairState .npz, or strands .npz with 'positions' [S, N, 3]")
@@ -50,8 +52,9 @@ def _check_npz(path: Path) -> None:
     except OSError as exc:
         raise HairFileError(path, f"cannot read it ({exc.strerror or exc})") from None
     if magic.startswith(_NPY_MAGIC):
-        raise HairFileError(path, "a single numpy array (.npy), not a hairbot state/strands file (.npz with "
-                                  "'format' or 'positions')")
+        raise HairFileError(
+            path, "a single numpy array (.npy), not a hairbot state/strands file (.npz with 'format' or 'positions')"
+        )
     if not magic.startswith(_ZIP_MAGIC):
         raise HairFileError(path, "not a hairbot state/strands file (expected a .npz archive)")
 
@@ -94,8 +97,10 @@ def run(args: argparse.Namespace) -> int:
     views = tuple(v.strip() for v in args.views.split(",") if v.strip())
     unknown = [v for v in views if v not in VIEW_NAMES]
     if unknown or not views:
-        raise ConfigError(f"--views: unknown view {unknown[0] if unknown else args.views!r}; expected a "
-                          f"comma-separated list of {list(VIEW_NAMES)}")
+        raise ConfigError(
+            f"--views: unknown view {unknown[0] if unknown else args.views!r}; expected a "
+            f"comma-separated list of {list(VIEW_NAMES)}"
+        )
     if args.scale < 1:
         raise ConfigError(f"--scale: expected pixels per voxel >= 1, got {args.scale}")
     out = args.out if args.out is not None else args.input.with_suffix(".png")

@@ -13,13 +13,21 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sim", help="simulate a comb stroke through a hairstyle", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "sim",
+        help="simulate a comb stroke through a hairstyle",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--preset", default="cpu-small", help="simulator preset: cpu-small | paper")
     p.add_argument("--style", default=None, help="hairstyle preset (default: the first training style)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="simulation steps, 0.01 s each (default: the stroke's duration plus a settle time, "
-                        "the hair coming to rest)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="simulation steps, 0.01 s each (default: the stroke's duration plus a settle time, "
+        "the hair coming to rest)",
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--no-stroke", action="store_true", help="no comb: let the hair rest")
     p.add_argument("--device", default="cpu", help="Warp device: cpu | cuda:0")
@@ -40,8 +48,14 @@ def run(args: argparse.Namespace) -> int:
     from hairbot.demos.sim_stroke import DemoConfig, run_demo
 
     cfg = DemoConfig(
-        preset=args.preset, style=args.style, steps=args.steps, stroke=not args.no_stroke,
-        device=args.device, strands=args.strands, vertices=args.vertices, seed=args.seed,
+        preset=args.preset,
+        style=args.style,
+        steps=args.steps,
+        stroke=not args.no_stroke,
+        device=args.device,
+        strands=args.strands,
+        vertices=args.vertices,
+        seed=args.seed,
         progress=not args.no_progress,
     )
     cfg.validate()

@@ -14,8 +14,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     what.add_argument("--list", action="store_true", help="print every preset with its split and key parameters")
     what.add_argument("--out", type=Path, help="folder for styles.png, the contact sheet of the presets")
     p.add_argument("--strands", type=int, default=600, help="strands per style (default 600)")
-    p.add_argument("--vertices", type=int, default=100, help="vertices per strand (default 100; fewer turn "
-                   "curls into waves)")
+    p.add_argument(
+        "--vertices", type=int, default=100, help="vertices per strand (default 100; fewer turn curls into waves)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", nargs="+", metavar="STYLE", help="only these presets (names as --list prints them)")
     p.set_defaults(func=run)
@@ -54,10 +55,13 @@ def _contact_sheet(args: argparse.Namespace, names: list[str]) -> int:
     panels = []
     for name in tqdm(names, desc="styles", unit="style", file=sys.stderr):
         hair = make_hairstyle(name, num_strands=args.strands, num_vertices=args.vertices, seed=args.seed)
-        panels.append(render_views(hair, views=("front", "side"), size=(220, 280),
-                                   title=f"{name} ({style_split(name)})"))
+        panels.append(
+            render_views(hair, views=("front", "side"), size=(220, 280), title=f"{name} ({style_split(name)})")
+        )
     path = args.out / "styles.png"
     save_png(path, tile(panels, columns=3))
-    print(f"{len(names)} styles, {args.strands} strands x {args.vertices} vertices, "
-          f"{time.perf_counter() - t0:.1f} s -> {path}")
+    print(
+        f"{len(names)} styles, {args.strands} strands x {args.vertices} vertices, "
+        f"{time.perf_counter() - t0:.1f} s -> {path}"
+    )
     return 0

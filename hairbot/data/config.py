@@ -49,8 +49,7 @@ class FilterConfig:
 
     def validate(self) -> "FilterConfig":
         need = functools.partial(require, self)
-        for name in ("max_stretch", "max_head_penetration_m", "min_contact_force_n", "max_force_n", "moved_m",
-                     "far_m"):
+        for name in ("max_stretch", "max_head_penetration_m", "min_contact_force_n", "max_force_n", "moved_m", "far_m"):
             value = getattr(self, name)
             need(math.isfinite(value) and value >= 0, name, "a finite number >= 0")
         for name in ("min_moved_fraction", "max_far_moved_fraction"):
@@ -102,8 +101,11 @@ class GenerateConfig:
 
     def validate(self) -> "GenerateConfig":
         need = functools.partial(require, self)
-        need(len(self.styles) > 0 and len(set(self.styles)) == len(self.styles), "styles",
-             "a non-empty tuple of distinct hairstyle names")
+        need(
+            len(self.styles) > 0 and len(set(self.styles)) == len(self.styles),
+            "styles",
+            "a non-empty tuple of distinct hairstyle names",
+        )
         for s in self.styles:
             style_split(s)  # raises ConfigError listing the valid names
         need(self.motions >= 1, "motions", ">= 1")
@@ -155,8 +157,15 @@ def preset_config(preset: str, *, styles: tuple[str, ...], motions: int, **overr
     if preset not in PRESET_SIZES:
         raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(PRESET_SIZES)}")
     strands, vertices = PRESET_SIZES[preset]
-    base = GenerateConfig(styles=tuple(styles), motions=motions, preset=preset, sim=SimConfig.preset(preset),
-                          strands=strands, vertices=vertices, worlds=8 if preset == "cpu-small" else 32)
+    base = GenerateConfig(
+        styles=tuple(styles),
+        motions=motions,
+        preset=preset,
+        sim=SimConfig.preset(preset),
+        strands=strands,
+        vertices=vertices,
+        worlds=8 if preset == "cpu-small" else 32,
+    )
     return GenerateConfig.from_dict(_merge(base.to_dict(), json_ready(dict(overrides))))
 
 

@@ -59,8 +59,10 @@ class _ShardSet:
         names = [u for u in manifest["units"] if u.rsplit("-", 1)[0] in chosen]
         for name in names:
             if name not in present:
-                raise DatasetError(shard_path(self.root, name), "shard missing (generation incomplete: rerun "
-                                                                "`hairbot data generate` with the same arguments)")
+                raise DatasetError(
+                    shard_path(self.root, name),
+                    "shard missing (generation incomplete: rerun `hairbot data generate` with the same arguments)",
+                )
         self.paths = [present[n] for n in names]
         self.styles = [n.rsplit("-", 1)[0] for n in names]
         self._pid = -1
@@ -148,8 +150,9 @@ class TransitionDataset(Dataset):
             "style": self.shards.styles[k],
         }
         if self.motion_map:
-            item["motion"] = motion_map_from_poses(item["key_tips"][None], item["key_axes"][None], self.shards.grid,
-                                                   self.motion, dtype=self.motion_dtype)[0]
+            item["motion"] = motion_map_from_poses(
+                item["key_tips"][None], item["key_axes"][None], self.shards.grid, self.motion, dtype=self.motion_dtype
+            )[0]
         return item
 
     def locate(self, i: int) -> tuple[Path, int]:
@@ -160,8 +163,9 @@ class TransitionDataset(Dataset):
 class StateDataset(Dataset):
     """Valid recorded states of a dataset folder, for the state-space pre-training (module docstring)."""
 
-    def __init__(self, root: str | Path, *, split: Split = "train", styles: Sequence[str] | None = None,
-                 strands: bool = False):
+    def __init__(
+        self, root: str | Path, *, split: Split = "train", styles: Sequence[str] | None = None, strands: bool = False
+    ):
         self.shards = _ShardSet(root, split, styles)
         self.strands = strands
         index, seen = [], set()
@@ -204,7 +208,8 @@ def make_loader(
             world_size, rank = torch.distributed.get_world_size(), torch.distributed.get_rank()
         else:
             world_size, rank = int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("RANK", 0))
-    sampler = DistributedSampler(dataset, num_replicas=world_size, rank=rank, shuffle=shuffle, seed=seed,
-                                 drop_last=drop_last)
+    sampler = DistributedSampler(
+        dataset, num_replicas=world_size, rank=rank, shuffle=shuffle, seed=seed, drop_last=drop_last
+    )
     sampler.set_epoch(epoch)
     return DataLoader(dataset, batch_size=batch_size, sampler=sampler, num_workers=num_workers, drop_last=drop_last)

@@ -34,8 +34,15 @@ from hairbot.stroke import Stroke, ToolTrack
 if TYPE_CHECKING:
     from hairbot.data.simulate import RecordedStates
 
-FILTERS = ("diverged", "excessive_stretch", "head_penetration", "no_contact", "excessive_force", "small_change",
-           "nonlocal_change")
+FILTERS = (
+    "diverged",
+    "excessive_stretch",
+    "head_penetration",
+    "no_contact",
+    "excessive_force",
+    "small_change",
+    "nonlocal_change",
+)
 """Named filter criteria, in the order they are applied (`transitions/reason` r > 0 is FILTERS[r - 1])."""
 
 
@@ -58,8 +65,9 @@ class Candidates:
     """[T] int8: 0 kept; r > 0 removed by FILTERS[r - 1]."""
 
 
-def judge_candidates(config: GenerateConfig, plan: UnitPlan, rest: np.ndarray, sim: "RecordedStates",
-                     device: str = "cpu") -> Candidates:
+def judge_candidates(
+    config: GenerateConfig, plan: UnitPlan, rest: np.ndarray, sim: "RecordedStates", device: str = "cpu"
+) -> Candidates:
     """Every candidate transition of a simulated unit and the first filter that removes it (distances to the
     comb's path computed on `device`). rest [S, N, 3] m, head frame."""
     f = config.filters
@@ -73,34 +81,64 @@ def judge_candidates(config: GenerateConfig, plan: UnitPlan, rest: np.ndarray, s
     active_stop = np.minimum(step_stop, plan.stroke_start[j] + plan.stroke_active[j])
     max_force = np.array([sim.force[w, a + 1 : b + 1].max() for w, a, b in zip(world, step_start, step_stop)])
     tracks = [ToolTrack.per_step(plan.tool_tip[w], plan.tool_axis[w]) for w in range(plan.worlds)]
-    key_tips, key_axes = zip(*(tracks[w].window(a, b).key_poses(config.key_poses)
-                               for w, a, b in zip(world, step_start, active_stop)))
+    key_tips, key_axes = zip(
+        *(tracks[w].window(a, b).key_poses(config.key_poses) for w, a, b in zip(world, step_start, active_stop))
+    )
     # The comb's path so far in its stroke: hair it moved earlier in the stroke may still push its neighbours.
     stroke_start = plan.stroke_start[j]
     path_stop = np.maximum(active_stop, stroke_start)
-    path_tips, path_axes = zip(*(tracks[w].window(a, b).key_poses(2 * config.key_poses)
-                                 for w, a, b in zip(world, stroke_start, path_stop)))
-    moved, far_moved = moved_strands(config, rest, sim, before, after, path_tips, path_axes,
-                                     (path_stop - stroke_start) * config.sim.dt, device)
-    failed = np.stack([
-        ~sim.valid[before] | ~sim.valid[after] | (sim.diverged_step[world] <= step_stop),
-        np.maximum(sim.stretch[before], sim.stretch[after]) > f.max_stretch,
-        np.maximum(sim.penetration[before], sim.penetration[after]) > f.max_head_penetration_m,
-        max_force < f.min_contact_force_n,
-        max_force > f.max_force_n,
-        moved < max(1, math.ceil(f.min_moved_fraction * S)),
-        far_moved > f.max_far_moved_fraction * S,
-    ])  # [len(FILTERS), T]
+    path_tips, path_axes = zip(
+        *(tracks[w].window(a, b).key_poses(2 * config.key_poses) for w, a, b in zip(world, stroke_start, path_stop))
+    )
+    moved, far_moved = moved_strands(
+        config, rest, sim, before, after, path_tips, path_axes, (path_stop - stroke_start) * config.sim.dt, device
+    )
+    failed = np.stack(
+        [
+            ~sim.valid[before] | ~sim.valid[after] | (sim.diverged_step[world] <= step_stop),
+            np.maximum(sim.stretch[before], sim.stretch[after]) > f.max_stretch,
+            np.maximum(sim.penetration[before], sim.penetration[after]) > f.max_head_penetration_m,
+            max_force < f.min_contact_force_n,
+            max_force > f.max_force_n,
+            moved < max(1, math.ceil(f.min_moved_fraction * S)),
+            far_moved > f.max_far_moved_fraction * S,
+        ]
+    )  # [len(FILTERS), T]
     reason = np.where(failed.any(axis=0), failed.argmax(axis=0) + 1, 0).astype(np.int8)
-    columns = {"before": before, "after": after, "world": world, "stroke": j, "first_segment": first,
-               "last_segment": last, "step_start": step_start, "step_stop": step_stop, "active_stop": active_stop,
-               "moved_strands": moved, "far_moved_strands": far_moved}
-    return Candidates(columns=columns, duration_s=(active_stop - step_start) * config.sim.dt,
-                      key_tips=np.stack(key_tips), key_axes=np.stack(key_axes), max_force_n=max_force, reason=reason)
+    columns = {
+        "before": before,
+        "after": after,
+        "world": world,
+        "stroke": j,
+        "first_segment": first,
+        "last_segment": last,
+        "step_start": step_start,
+        "step_stop": step_stop,
+        "active_stop": active_stop,
+        "moved_strands": moved,
+        "far_moved_strands": far_moved,
+    }
+    return Candidates(
+        columns=columns,
+        duration_s=(active_stop - step_start) * config.sim.dt,
+        key_tips=np.stack(key_tips),
+        key_axes=np.stack(key_axes),
+        max_force_n=max_force,
+        reason=reason,
+    )
 
 
-def moved_strands(config: GenerateConfig, rest: np.ndarray, sim: "RecordedStates", before, after, path_tips,
-                  path_axes, duration_s, device: str = "cpu") -> tuple[np.ndarray, np.ndarray]:
+def moved_strands(
+    config: GenerateConfig,
+    rest: np.ndarray,
+    sim: "RecordedStates",
+    before,
+    after,
+    path_tips,
+    path_axes,
+    duration_s,
+    device: str = "cpu",
+) -> tuple[np.ndarray, np.ndarray]:
     """Per transition: strands that moved more than moved_m, and those of them that were at rest before it
     (within the gravity threshold of their rest shape) and stayed farther than far_m from the comb's path
     (path_tips/axes [P, 3]: its stroke so far; every vertex, before the motion). before, after: state rows;
@@ -127,7 +165,12 @@ def moved_strands(config: GenerateConfig, rest: np.ndarray, sim: "RecordedStates
         if started.any():
             motion = Stroke(tips=path_tips[t], axes=path_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
             xa = rest[started] + displacement(a)[started]
-            d = distance_to_tool_path(xa.reshape(-1, 3), motion, num_poses=4 * config.key_poses,
-                                      tool_length_m=config.sim.tool_length, device=device)
+            d = distance_to_tool_path(
+                xa.reshape(-1, 3),
+                motion,
+                num_poses=4 * config.key_poses,
+                tool_length_m=config.sim.tool_length,
+                device=device,
+            )
             far[t] = int((d.reshape(int(started.sum()), -1).min(axis=1) > f.far_m).sum())
     return moved, far

@@ -53,20 +53,54 @@ from pathlib import Path
 from hairbot.data.config import FilterConfig, GenerateConfig, json_ready, preset_config
 from hairbot.data.filters import FILTERS, moved_strands
 from hairbot.data.simulate import (
-    SimulatedUnit, UnitResult, code_version, finish_unit, generate_unit, robot_setup, sample_unit, simulate_unit,
-    step_unit, unit_solver,
+    SimulatedUnit,
+    UnitResult,
+    code_version,
+    finish_unit,
+    generate_unit,
+    robot_setup,
+    sample_unit,
+    simulate_unit,
+    step_unit,
+    unit_solver,
 )
 from hairbot.data.store import (
-    FORMAT, MANIFEST, REPORT, VERSION, complete_shards, dataset_info, read_manifest, write_json,
+    FORMAT,
+    MANIFEST,
+    REPORT,
+    VERSION,
+    complete_shards,
+    dataset_info,
+    read_manifest,
+    write_json,
 )
 from hairbot.data.units import UnitPlan, WorkUnit, last_recorded_steps, plan_unit, work_units
 from hairbot.errors import ConfigError
 
 __all__ = [
-    "FILTERS", "FilterConfig", "GenerateConfig", "SimulatedUnit", "UnitPlan", "UnitResult", "WorkUnit",
-    "code_version", "finish_unit", "generate_dataset", "generate_unit", "json_ready", "last_recorded_steps",
-    "moved_strands", "plan_unit", "preset_config", "print_summary", "robot_setup", "sample_unit", "simulate_unit",
-    "step_unit", "unit_solver", "work_units",
+    "FILTERS",
+    "FilterConfig",
+    "GenerateConfig",
+    "SimulatedUnit",
+    "UnitPlan",
+    "UnitResult",
+    "WorkUnit",
+    "code_version",
+    "finish_unit",
+    "generate_dataset",
+    "generate_unit",
+    "json_ready",
+    "last_recorded_steps",
+    "moved_strands",
+    "plan_unit",
+    "preset_config",
+    "print_summary",
+    "robot_setup",
+    "sample_unit",
+    "simulate_unit",
+    "step_unit",
+    "unit_solver",
+    "work_units",
 ]
 
 
@@ -102,8 +136,14 @@ def generate_dataset(
     start = time.perf_counter()
     totals = {"units": 0, "candidates": 0, "transitions": 0}
     stages: dict[str, float] = {}
-    bar = tqdm(total=sum(u.motions for u in todo) * config.spans_per_stroke, unit=" transitions", disable=not progress,
-               desc=f"shard {i}/{n}", dynamic_ncols=True, smoothing=0.1)
+    bar = tqdm(
+        total=sum(u.motions for u in todo) * config.spans_per_stroke,
+        unit=" transitions",
+        disable=not progress,
+        desc=f"shard {i}/{n}",
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
 
     def account(result: UnitResult) -> None:
         totals["units"] += 1
@@ -124,9 +164,15 @@ def generate_dataset(
     wall = time.perf_counter() - start
     info = dataset_info(root)
     summary = {
-        "shard": f"{i}/{n}", "device": device, "units_total": len(units), "units_assigned": len(mine),
-        "units_skipped": len(mine) - len(todo), "units_done": totals["units"], "candidates": totals["candidates"],
-        "transitions": totals["transitions"], "wall_s": wall,
+        "shard": f"{i}/{n}",
+        "device": device,
+        "units_total": len(units),
+        "units_assigned": len(mine),
+        "units_skipped": len(mine) - len(todo),
+        "units_done": totals["units"],
+        "candidates": totals["candidates"],
+        "transitions": totals["transitions"],
+        "wall_s": wall,
         "candidates_per_hour": 3600.0 * totals["candidates"] / wall if wall > 0 else 0.0,
         "transitions_per_hour": 3600.0 * totals["transitions"] / wall if wall > 0 else 0.0,
         "stage_s": stages,
@@ -135,8 +181,14 @@ def generate_dataset(
     return {**summary, "dataset": info}
 
 
-def _pipelined(config: GenerateConfig, todo: list[WorkUnit], root: Path, device: str,
-               on_transitions: Callable[[int], None], account: Callable[[UnitResult], None]) -> None:
+def _pipelined(
+    config: GenerateConfig,
+    todo: list[WorkUnit],
+    root: Path,
+    device: str,
+    on_transitions: Callable[[int], None],
+    account: Callable[[UnitResult], None],
+) -> None:
     """Generate units on a GPU with the host stages around the solver in threads: the next unit's strokes
     are sampled (robot checks), the unit's recorded states checked and voxelized, and the last unit
     filtered, written and committed while a unit simulates, when the host mostly waits on the GPU."""
@@ -146,8 +198,9 @@ def _pipelined(config: GenerateConfig, todo: list[WorkUnit], root: Path, device:
         for k, unit in enumerate(todo):
             sampled = upcoming
             upcoming = sampler.submit(sample_unit, config, todo[k + 1]) if k + 1 < len(todo) else None
-            done = simulate_unit(config, unit, root, device=device, on_transitions=on_transitions, sampled=sampled,
-                                 record_in_thread=True)
+            done = simulate_unit(
+                config, unit, root, device=device, on_transitions=on_transitions, sampled=sampled, record_in_thread=True
+            )
             if finishing is not None:
                 account(finishing.result())
             finishing = finisher.submit(finish_unit, config, done, device)
@@ -156,34 +209,53 @@ def _pipelined(config: GenerateConfig, todo: list[WorkUnit], root: Path, device:
 
 
 def _write_or_check_manifest(root: Path, config: GenerateConfig, units: list[WorkUnit]) -> None:
-    manifest = {"format": FORMAT, "version": VERSION, "config": config.to_dict(),
-                "units": [u.name for u in units], "code_version": code_version()}
+    manifest = {
+        "format": FORMAT,
+        "version": VERSION,
+        "config": config.to_dict(),
+        "units": [u.name for u in units],
+        "code_version": code_version(),
+    }
     if not (root / MANIFEST).exists():
         write_json(root / MANIFEST, manifest)
         return
     old = read_manifest(root)
     if old["config"] != manifest["config"]:
-        diff = sorted(k for k in set(old["config"]) | set(manifest["config"])
-                      if old["config"].get(k) != manifest["config"].get(k))
-        raise ConfigError(f"{root}: holds a dataset generated with another configuration (differs in {diff}); "
-                          "resume with the same arguments or choose another --out")
+        diff = sorted(
+            k for k in set(old["config"]) | set(manifest["config"]) if old["config"].get(k) != manifest["config"].get(k)
+        )
+        raise ConfigError(
+            f"{root}: holds a dataset generated with another configuration (differs in {diff}); "
+            "resume with the same arguments or choose another --out"
+        )
     if old.get("code_version") != manifest["code_version"]:
-        warnings.warn(f"{root}: resuming with code {manifest['code_version']} on a dataset started with "
-                      f"{old.get('code_version')}", stacklevel=3)
+        warnings.warn(
+            f"{root}: resuming with code {manifest['code_version']} on a dataset started with "
+            f"{old.get('code_version')}",
+            stacklevel=3,
+        )
 
 
 def print_summary(summary: dict, stream=sys.stdout) -> None:
     """The end-of-run summary, human-readable."""
     d = summary["dataset"]
-    print(f"shard {summary['shard']} on {summary['device']}: {summary['units_done']} units generated, "
-          f"{summary['units_skipped']} already complete (of {summary['units_assigned']} assigned, "
-          f"{summary['units_total']} in the dataset)", file=stream)
-    print(f"  {summary['transitions']} transitions kept of {summary['candidates']} candidates in "
-          f"{summary['wall_s']:.1f} s: {summary['transitions_per_hour']:.0f} kept/h, "
-          f"{summary['candidates_per_hour']:.0f} candidates/h", file=stream)
+    print(
+        f"shard {summary['shard']} on {summary['device']}: {summary['units_done']} units generated, "
+        f"{summary['units_skipped']} already complete (of {summary['units_assigned']} assigned, "
+        f"{summary['units_total']} in the dataset)",
+        file=stream,
+    )
+    print(
+        f"  {summary['transitions']} transitions kept of {summary['candidates']} candidates in "
+        f"{summary['wall_s']:.1f} s: {summary['transitions_per_hour']:.0f} kept/h, "
+        f"{summary['candidates_per_hour']:.0f} candidates/h",
+        file=stream,
+    )
     if summary["stage_s"]:
         print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in summary["stage_s"].items()), file=stream)
     t = d["totals"]
-    print(f"  dataset: {d['units']['complete']}/{d['units']['expected']} units, {t['transitions']} transitions, "
-          f"{t['valid_states']} states; filtered {t['filtered']}; rejected strokes {t['rejected_strokes']}",
-          file=stream)
+    print(
+        f"  dataset: {d['units']['complete']}/{d['units']['expected']} units, {t['transitions']} transitions, "
+        f"{t['valid_states']} states; filtered {t['filtered']}; rejected strokes {t['rejected_strokes']}",
+        file=stream,
+    )

@@ -61,8 +61,9 @@ def sample_unit(config: GenerateConfig, unit: WorkUnit) -> tuple[Strands, list[S
     """A unit's hairstyle, its sampled strokes (robot-checked) and their layout in time: a function of the
     config and the unit only."""
     hair = _hairstyle(unit.style, config.strands, config.vertices, config.seed)
-    sampler = StrokeSampler(config.sampler, hair.positions.astype(np.float32), config.sim.dt,
-                            tool_path=config.tool_path)
+    sampler = StrokeSampler(
+        config.sampler, hair.positions.astype(np.float32), config.sim.dt, tool_path=config.tool_path
+    )
     rng = unit.rng(config.seed, 0)
     strokes = [sampler.sample(rng) for _ in range(unit.motions)]
     return hair, strokes, plan_unit(strokes, config)
@@ -102,8 +103,7 @@ def generate_unit(
 ) -> UnitResult:
     """Sample, simulate, voxelize, filter and write one work unit as a complete shard under root.
     on_transitions(n) is called as n more candidate transitions have been simulated."""
-    return finish_unit(config, simulate_unit(config, unit, root, device=device, on_transitions=on_transitions),
-                       device)
+    return finish_unit(config, simulate_unit(config, unit, root, device=device, on_transitions=on_transitions), device)
 
 
 @dataclass
@@ -138,12 +138,12 @@ def simulate_unit(
     hair, strokes, plan = sampled.result() if sampled is not None else sample_unit(config, unit)
     rest = hair.positions.astype(np.float32)
     timings["sample"] = time.perf_counter() - clock
-    ends_at = np.bincount(plan.stroke_rows[plan.transitions[:, 0], plan.transitions[:, 2] + 1],
-                          minlength=plan.num_states)  # candidate transitions completed by each state
+    ends_at = np.bincount(
+        plan.stroke_rows[plan.transitions[:, 0], plan.transitions[:, 2] + 1], minlength=plan.num_states
+    )  # candidate transitions completed by each state
     writer = ShardWriter(root, unit.name)
     with writer:  # removes the temporary shard if the simulation fails
-        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings,
-                        record_in_thread)
+        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings, record_in_thread)
     return SimulatedUnit(unit, strokes, plan, rest, sim, writer, timings)
 
 
@@ -153,13 +153,31 @@ def finish_unit(config: GenerateConfig, done: SimulatedUnit, device: str = "cpu"
     with writer:
         clock = time.perf_counter()
         stats = _write_unit(config, unit, plan, done.strokes, done.rest, done.sim, writer, device)
-        writer.commit({
-            "format": SHARD_FORMAT, "version": VERSION, "unit": unit.to_dict(), "seed": config.seed,
-            "sim": json_ready(dataclasses.asdict(config.sim)), "code_version": code_version(), "device": device,
-            "robot": robot_setup(), "stats": stats, "filter_names": list(FILTERS),
-            "strokes": [json_ready({**s.params, "world": int(plan.stroke_world[j]), "motion": unit.first_motion + j,
-                                    "rejections": list(s.rejections)}) for j, s in enumerate(done.strokes)],
-        })
+        writer.commit(
+            {
+                "format": SHARD_FORMAT,
+                "version": VERSION,
+                "unit": unit.to_dict(),
+                "seed": config.seed,
+                "sim": json_ready(dataclasses.asdict(config.sim)),
+                "code_version": code_version(),
+                "device": device,
+                "robot": robot_setup(),
+                "stats": stats,
+                "filter_names": list(FILTERS),
+                "strokes": [
+                    json_ready(
+                        {
+                            **s.params,
+                            "world": int(plan.stroke_world[j]),
+                            "motion": unit.first_motion + j,
+                            "rejections": list(s.rejections),
+                        }
+                    )
+                    for j, s in enumerate(done.strokes)
+                ],
+            }
+        )
         timings["write"] = time.perf_counter() - clock
     return UnitResult(stats=stats, timings=timings)
 
@@ -176,8 +194,9 @@ class RecordedStates:
     diverged_step: np.ndarray  # [W], first step the solver reported the world diverged (large: never)
 
 
-def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings,
-              record_in_thread: bool) -> RecordedStates:
+def _simulate(
+    config, unit, plan, hair, writer, device, ends_at, on_transitions, timings, record_in_thread: bool
+) -> RecordedStates:
     """Run the unit's worlds, record and voxelize the planned states (written into the shard as they come;
     `record_in_thread`: by a worker thread, in order, while the solver steps on)."""
     rest = hair.positions.astype(np.float32)
@@ -189,8 +208,12 @@ def _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions,
     orientation = writer.create("states/orientation", (M, X, Y, Z, 3), "float16", chunks=(1, X, Y, Z, 3))
     pinned = config.sim.pinned_vertices
     out = RecordedStates(
-        displacement=np.zeros((M, S, N, 3), np.float16), valid=np.ones(M, bool), stretch=np.zeros(M),
-        penetration=np.zeros(M), force=np.zeros((W, plan.steps + 1)), diverged_step=np.full(W, np.iinfo(np.int64).max),
+        displacement=np.zeros((M, S, N, 3), np.float16),
+        valid=np.ones(M, bool),
+        stretch=np.zeros(M),
+        penetration=np.zeros(M),
+        force=np.zeros((W, plan.steps + 1)),
+        diverged_step=np.full(W, np.iinfo(np.int64).max),
     )
     out.penetration[0] = checks.head_penetration(head, rest, pinned)
     voxelizer = _Voxelizer(config, unit, device, occupancy, orientation)
@@ -278,8 +301,13 @@ class _Voxelizer:
         valid = np.zeros((len(self.rows), count), bool)
         for i, (p, d) in enumerate(self.points):
             xyz[i, : len(p)], dirs[i, : len(p)], valid[i, : len(p)] = p, d, True
-        state = voxelize_points_torch(torch.from_numpy(xyz), torch.from_numpy(dirs), self.config.grid,
-                                      valid=torch.from_numpy(valid), device=self.device)
+        state = voxelize_points_torch(
+            torch.from_numpy(xyz),
+            torch.from_numpy(dirs),
+            self.config.grid,
+            valid=torch.from_numpy(valid),
+            device=self.device,
+        )
         occ = state.occupancy.cpu().numpy()
         ori = state.orientation.to(torch.float16).cpu().numpy()
         for i, r in enumerate(self.rows):
@@ -289,8 +317,16 @@ class _Voxelizer:
         self.seconds += time.perf_counter() - clock
 
 
-def _write_unit(config: GenerateConfig, unit: WorkUnit, plan: UnitPlan, strokes: list[SampledStroke],
-                rest: np.ndarray, sim: RecordedStates, writer: ShardWriter, device: str) -> dict:
+def _write_unit(
+    config: GenerateConfig,
+    unit: WorkUnit,
+    plan: UnitPlan,
+    strokes: list[SampledStroke],
+    rest: np.ndarray,
+    sim: RecordedStates,
+    writer: ShardWriter,
+    device: str,
+) -> dict:
     """Transitions with their filter verdicts (their distances computed on `device`), the other arrays, and
     the stats."""
     S, N = rest.shape[:2]
@@ -301,8 +337,12 @@ def _write_unit(config: GenerateConfig, unit: WorkUnit, plan: UnitPlan, strokes:
     f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731
     writer.write("hair/rest", rest)
     writer.write("states/displacement", sim.displacement, chunks=(1, S, N, 3))
-    for name, values in (("world", plan.state_world), ("stroke", plan.state_stroke),
-                         ("boundary", plan.state_boundary), ("step", plan.state_step)):
+    for name, values in (
+        ("world", plan.state_world),
+        ("stroke", plan.state_stroke),
+        ("boundary", plan.state_boundary),
+        ("step", plan.state_step),
+    ):
         writer.write(f"states/{name}", i32(values))
     writer.write("states/valid", sim.valid)
     writer.write("states/stretch", f32(sim.stretch))
@@ -350,10 +390,15 @@ def code_version() -> dict:
         out = {}
     repo = Path(__file__).resolve().parents[2]
     try:
-        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=10)
-        status = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
-                                capture_output=True, text=True, timeout=10)
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        status = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
     except (OSError, subprocess.TimeoutExpired):
         return out
     if commit.returncode == 0:
@@ -367,5 +412,4 @@ def robot_setup() -> dict:
     """What the robot check depended on: the planner's default `PlanConfig` and the arm base in the head frame."""
     from hairbot.robot import PlanConfig, default_robot
 
-    return json_ready({"plan_config": dataclasses.asdict(PlanConfig()),
-                       "T_head_base": default_robot().T_head_base})
+    return json_ready({"plan_config": dataclasses.asdict(PlanConfig()), "T_head_base": default_robot().T_head_base})

@@ -136,18 +136,21 @@ class ShardWriter:
         if kind is not None:
             self.abort()
 
-    def create(self, name: str, shape: tuple[int, ...], dtype: str,
-               chunks: tuple[int, ...] | None = None) -> zarr.Array:
+    def create(
+        self, name: str, shape: tuple[int, ...], dtype: str, chunks: tuple[int, ...] | None = None
+    ) -> zarr.Array:
         """An empty array (filled with zeros / False) to write into piecewise."""
-        return self.group.create_array(name, shape=shape, dtype=dtype, chunks=chunks or shape, compressors=_CODEC,
-                                       fill_value=0)
+        return self.group.create_array(
+            name, shape=shape, dtype=dtype, chunks=chunks or shape, compressors=_CODEC, fill_value=0
+        )
 
     def write(self, name: str, data: np.ndarray, chunks: tuple[int, ...] | None = None) -> None:
         """A whole array at once (one chunk unless `chunks` is given)."""
         data = np.asarray(data)
         shape = data.shape if data.size else tuple(max(1, s) for s in data.shape)
-        array = self.group.create_array(name, shape=data.shape, dtype=data.dtype, chunks=chunks or shape,
-                                        compressors=_CODEC, fill_value=0)
+        array = self.group.create_array(
+            name, shape=data.shape, dtype=data.dtype, chunks=chunks or shape, compressors=_CODEC, fill_value=0
+        )
         if data.size:
             array[...] = data
 
@@ -173,24 +176,31 @@ class Shard:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         if not self.path.is_dir():
-            raise DatasetError(self.path, "shard missing (generation incomplete: rerun `hairbot data generate` "
-                                          "with the same arguments to resume)")
+            raise DatasetError(
+                self.path,
+                "shard missing (generation incomplete: rerun `hairbot data generate` "
+                "with the same arguments to resume)",
+            )
         try:
             self.group = zarr.open_group(self.path, mode="r")
             self.attrs = dict(self.group.attrs)
         except Exception as exc:  # zarr raises many types for damaged metadata
             raise DatasetError(self.path, f"corrupt shard metadata ({type(exc).__name__}: {exc})") from None
         if self.attrs.get("format") != SHARD_FORMAT or self.attrs.get("version") != VERSION:
-            raise DatasetError(self.path, f"expected a {SHARD_FORMAT!r} version {VERSION} shard, found attributes "
-                                          f"format={self.attrs.get('format')!r} version={self.attrs.get('version')!r}")
+            raise DatasetError(
+                self.path,
+                f"expected a {SHARD_FORMAT!r} version {VERSION} shard, found attributes "
+                f"format={self.attrs.get('format')!r} version={self.attrs.get('version')!r}",
+            )
 
     def read(self, name: str, index: int | slice | tuple = slice(None)) -> np.ndarray:
         """Array `name` (e.g. "states/occupancy"), or part of it."""
         try:
             return np.asarray(self.group[name][index])
         except Exception as exc:  # missing array, truncated or garbled chunk (zstd checksum), bad metadata
-            raise DatasetError(self.path, f"cannot read {name}[{_describe(index)}] ({type(exc).__name__}: {exc})"
-                               ) from None
+            raise DatasetError(
+                self.path, f"cannot read {name}[{_describe(index)}] ({type(exc).__name__}: {exc})"
+            ) from None
 
 
 def _describe(index: object) -> str:
@@ -234,8 +244,11 @@ def dataset_info(root: str | Path) -> dict:
     styles = sorted(per_style)
     return {
         "root": str(root),
-        "units": {"expected": len(expected), "complete": sum(n in present for n in expected),
-                  "missing": [n for n in expected if n not in present]},
+        "units": {
+            "expected": len(expected),
+            "complete": sum(n in present for n in expected),
+            "missing": [n for n in expected if n not in present],
+        },
         "totals": entry(styles),
         "splits": {sp: entry([s for s in styles if splits[s] == sp]) for sp in sorted(set(splits.values()))},
         "styles": {s: {"split": splits[s], **entry([s])} for s in styles},

@@ -111,20 +111,33 @@ class StrokeSamplerConfig:
     def validate(self) -> "StrokeSamplerConfig":
         need = functools.partial(require, self)
         need(0.0 <= self.clean_fraction <= 1.0, "clean_fraction", "in [0, 1]")
-        need(len(self.mess_directions) > 0 and set(self.mess_directions) <= {"against", "across", "random"},
-             "mess_directions", "a non-empty tuple of 'against', 'across', 'random'")
+        need(
+            len(self.mess_directions) > 0 and set(self.mess_directions) <= {"against", "across", "random"},
+            "mess_directions",
+            "a non-empty tuple of 'against', 'across', 'random'",
+        )
         need(0.0 <= self.heading_jitter_deg <= 180.0, "heading_jitter_deg", "in [0, 180]")
-        for name, lo, hi in (("length_m", 0.005, 0.3), ("depth_m", 0.0, 0.05), ("speed_m_s", 1e-3, 0.15),
-                             ("tilt_deg", 0.0, 80.0)):
+        for name, lo, hi in (
+            ("length_m", 0.005, 0.3),
+            ("depth_m", 0.0, 0.05),
+            ("speed_m_s", 1e-3, 0.15),
+            ("tilt_deg", 0.0, 80.0),
+        ):
             r = getattr(self, name)
-            need(len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi, name,
-                 f"(low, high) with {lo} <= low <= high <= {hi}")
+            need(
+                len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi,
+                name,
+                f"(low, high) with {lo} <= low <= high <= {hi}",
+            )
         need(0.0 <= self.tilt_azimuth_deg <= 180.0, "tilt_azimuth_deg", "in [0, 180]")
         need(0.0 < self.approach_m <= 0.2, "approach_m", "in (0, 0.2] m")
         need(self.poses >= 2, "poses", ">= 2")
         need(self.flow_radius_m > 0, "flow_radius_m", "> 0 m")
-        need(len(self.allowed_regions) > 0 and all(r in HeadRegion.__members__ for r in self.allowed_regions),
-             "allowed_regions", f"names of {list(HeadRegion.__members__)}")
+        need(
+            len(self.allowed_regions) > 0 and all(r in HeadRegion.__members__ for r in self.allowed_regions),
+            "allowed_regions",
+            f"names of {list(HeadRegion.__members__)}",
+        )
         need(self.max_duration_s > 0, "max_duration_s", "> 0 s")
         need(self.max_attempts >= 1, "max_attempts", ">= 1")
         return self
@@ -238,8 +251,9 @@ class StrokeSampler:
             params.update(attempts=attempt, duration_s=(len(tips) - 1) * self.dt, tool_path=self.tool_path)
             tips.setflags(write=False)
             axes.setflags(write=False)
-            return SampledStroke(kind=kind, stroke=stroke, tool_tips=tips, tool_axes=axes, params=params,
-                                 rejections=tuple(rejections))
+            return SampledStroke(
+                kind=kind, stroke=stroke, tool_tips=tips, tool_axes=axes, params=params, rejections=tuple(rejections)
+            )
         counts = {r: rejections.count(r) for r in sorted(set(rejections))}
         raise StrokeSamplingError(
             f"no stroke passed the checks in {self.config.max_attempts} candidates (rejections: {counts}); "
@@ -252,8 +266,11 @@ class StrokeSampler:
         cfg = self.config
         start, normal = self.head.sample_surface(1, rng, HeadRegion.SCALP)
         start, normal = start[0], normal[0]
-        kind: MotionKind = "clean" if rng.random() < cfg.clean_fraction else cfg.mess_directions[
-            int(rng.integers(len(cfg.mess_directions)))]
+        kind: MotionKind = (
+            "clean"
+            if rng.random() < cfg.clean_fraction
+            else cfg.mess_directions[int(rng.integers(len(cfg.mess_directions)))]
+        )
         flow, flow_source = self.flow.heading(start, normal)
         if flow is None:
             kind = "random"
@@ -284,8 +301,7 @@ class StrokeSampler:
             if angles[max(stop - 1, 0)] * radius < cfg.length_m[0]:
                 raise StrokeRejected(f"region:{HeadRegion(int(labels[stop])).name}")
         d1 = _rotate(d0, pivot, angles[stop - 1])
-        base = scalp_stroke(self.head, d0, d1, depth=depth, approach=cfg.approach_m, poses=cfg.poses,
-                            speed_m_s=speed)
+        base = scalp_stroke(self.head, d0, d1, depth=depth, approach=cfg.approach_m, poses=cfg.poses, speed_m_s=speed)
         normals = base.axes  # scalp_stroke holds the axis along the outward normal
         stroke = Stroke(tips=base.tips, axes=_lean(normals, tilt, azimuth), duration_s=base.duration_s)
         path = base.tips[1:-1]
@@ -312,8 +328,9 @@ class StrokeSampler:
             track = stroke.track
         else:
             rows = checked.segment("stroke")
-            track = ToolTrack(checked.t[rows] - checked.t[rows][0], checked.tool_tip_head[rows],
-                              checked.tool_axis_head[rows])
+            track = ToolTrack(
+                checked.t[rows] - checked.t[rows][0], checked.tool_tip_head[rows], checked.tool_axis_head[rows]
+            )
         steps = max(1, math.ceil(track.stop / self.dt - 1e-9))
         return track.at(np.minimum(np.arange(steps + 1) * self.dt, track.stop))
 

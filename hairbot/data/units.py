@@ -50,8 +50,14 @@ class WorkUnit:
         return np.random.default_rng([seed, zlib.crc32(self.style.encode()), self.index, stream, *more])
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "style": self.style, "split": self.split, "index": self.index,
-                "first_motion": self.first_motion, "motions": self.motions}
+        return {
+            "name": self.name,
+            "style": self.style,
+            "split": self.split,
+            "index": self.index,
+            "first_motion": self.first_motion,
+            "motions": self.motions,
+        }
 
 
 def work_units(config: GenerateConfig) -> list[WorkUnit]:
@@ -111,8 +117,10 @@ def plan_unit(strokes: list[SampledStroke], config: GenerateConfig) -> UnitPlan:
     settle = int(round(config.settle_s / dt))
     active = np.array([len(s.tool_tips) - 1 for s in strokes])
     if (active < config.segments).any():
-        raise ConfigError(f"GenerateConfig.segments: a stroke of {int(active.min())} steps cannot be split into "
-                          f"{config.segments} sub-motions; lower segments or slow the strokes")
+        raise ConfigError(
+            f"GenerateConfig.segments: a stroke of {int(active.min())} steps cannot be split into "
+            f"{config.segments} sub-motions; lower segments or slow the strokes"
+        )
     worlds = min(config.worlds, len(strokes))
     load = np.zeros(worlds, dtype=np.int64)
     stroke_world = np.zeros(len(strokes), dtype=np.int64)
@@ -144,8 +152,11 @@ def plan_unit(strokes: list[SampledStroke], config: GenerateConfig) -> UnitPlan:
             clock += a + settle
 
     # States: the rest state, then every stroke's boundaries 1..segments, ordered by (step, world).
-    records = sorted((int(boundaries[j, b]), int(stroke_world[j]), j, b)
-                     for j in range(len(strokes)) for b in range(1, config.segments + 1))
+    records = sorted(
+        (int(boundaries[j, b]), int(stroke_world[j]), j, b)
+        for j in range(len(strokes))
+        for b in range(1, config.segments + 1)
+    )
     rows = np.zeros((len(strokes), config.segments + 1), dtype=np.int64)
     for r, (_, _, j, b) in enumerate(records, start=1):
         rows[j, b] = r
@@ -153,13 +164,28 @@ def plan_unit(strokes: list[SampledStroke], config: GenerateConfig) -> UnitPlan:
         mine = np.flatnonzero(stroke_world == w)
         for prev, j in zip(mine[:-1], mine[1:]):
             rows[j, 0] = rows[prev, -1]
-    transitions = np.array([(j, a, b - 1) for j in range(len(strokes)) for a in range(config.segments)
-                            for b in range(a + 1, min(config.segments, a + config.max_span) + 1)], dtype=np.int64)
+    transitions = np.array(
+        [
+            (j, a, b - 1)
+            for j in range(len(strokes))
+            for a in range(config.segments)
+            for b in range(a + 1, min(config.segments, a + config.max_span) + 1)
+        ],
+        dtype=np.int64,
+    )
     return UnitPlan(
-        worlds=worlds, steps=steps, stroke_world=stroke_world, stroke_start=starts, stroke_active=active,
+        worlds=worlds,
+        steps=steps,
+        stroke_world=stroke_world,
+        stroke_start=starts,
+        stroke_active=active,
         stroke_rows=rows,
-        state_world=np.array([-1] + [r[1] for r in records]), state_stroke=np.array([-1] + [r[2] for r in records]),
-        state_boundary=np.array([0] + [r[3] for r in records]), state_step=np.array([0] + [r[0] for r in records]),
-        tool_tip=tip, tool_axis=axis / np.linalg.norm(axis, axis=-1, keepdims=True), tool_active=on,
+        state_world=np.array([-1] + [r[1] for r in records]),
+        state_stroke=np.array([-1] + [r[2] for r in records]),
+        state_boundary=np.array([0] + [r[3] for r in records]),
+        state_step=np.array([0] + [r[0] for r in records]),
+        tool_tip=tip,
+        tool_axis=axis / np.linalg.norm(axis, axis=-1, keepdims=True),
+        tool_active=on,
         transitions=transitions,
     )

@@ -59,14 +59,13 @@ class StrokeDemoConfig:
 def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
     """Plan the stroke from the arm's home pose, execute it in the scene, write before/after images."""
     import cv2
+    from tqdm import tqdm
 
-    from hairbot.robot import plan_stroke
     from hairbot.executors.sim import SimExecutor
+    from hairbot.robot import plan_stroke
     from hairbot.scene.hair_scene import HairScene
     from hairbot.scene.render import SceneRenderer
     from hairbot.sim.config import SimConfig
-
-    from tqdm import tqdm
 
     cfg.validate()
     out = Path(out)
@@ -86,8 +85,13 @@ def run_stroke_demo(cfg: StrokeDemoConfig, out: Path) -> dict:
         video = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), cfg.video_fps, (cfg.width, cfg.height))
     every = max(1, int(round(1.0 / (cfg.video_fps * scene.dt)))) if video is not None else 0
 
-    bar = tqdm(total=int(np.ceil(checked.t[-1] / scene.dt)), desc="stroke", unit="step", disable=not cfg.progress,
-               file=sys.stderr)
+    bar = tqdm(
+        total=int(np.ceil(checked.t[-1] / scene.dt)),
+        desc="stroke",
+        unit="step",
+        disable=not cfg.progress,
+        file=sys.stderr,
+    )
 
     def record(k: int) -> None:
         bar.update(1)

@@ -64,8 +64,9 @@ def plan_random_strokes(head, q0: np.ndarray, count: int, rng: np.random.Generat
             continue
         if len(plans) == count:
             return plans
-    raise ConfigError(f"only {len(plans)} of {count} random strokes were reachable in {max_tries} tries; try "
-                      f"another seed")
+    raise ConfigError(
+        f"only {len(plans)} of {count} random strokes were reachable in {max_tries} tries; try another seed"
+    )
 
 
 def run_batched_demo(cfg: BatchedDemoConfig, out: Path) -> dict:
@@ -117,8 +118,15 @@ def contact_sheet(final: np.ndarray, moved_counts, tool_paths, style: str) -> np
             panel = render_strands(positions, view=view, size=(200, 220))
             draw_path(panel, tool_paths[b], view=view, thickness=1)
             views.append(label(panel, view))
-        images.append(add_title(np.concatenate(views, axis=1),
-                                f"world {b}: {int(moved_counts[b])} of {positions.shape[0]} strands moved", height=20))
-    return add_title(tile(images, columns=min(len(images), 2)),
-                     f"{style} after each world's stroke (blue: the comb's tip path, dot: start; moved: > "
-                     f"{MOVED_M * 1000:g} mm)", scale=0.45)
+        images.append(
+            add_title(
+                np.concatenate(views, axis=1),
+                f"world {b}: {int(moved_counts[b])} of {positions.shape[0]} strands moved",
+                height=20,
+            )
+        )
+    return add_title(
+        tile(images, columns=min(len(images), 2)),
+        f"{style} after each world's stroke (blue: the comb's tip path, dot: start; moved: > {MOVED_M * 1000:g} mm)",
+        scale=0.45,
+    )

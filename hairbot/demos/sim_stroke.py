@@ -85,8 +85,9 @@ def _sizes(preset: str, strands: int | None, vertices: int | None) -> tuple[int,
     return (preset_strands if strands is None else strands), (preset_vertices if vertices is None else vertices)
 
 
-def demo_hair(preset: str, style: str | None = None, strands: int | None = None, vertices: int | None = None,
-              seed: int = 0):
+def demo_hair(
+    preset: str, style: str | None = None, strands: int | None = None, vertices: int | None = None, seed: int = 0
+):
     """The demo's procedural hairstyle (`Strands`) at a simulator preset's size; `strands` / `vertices`
     override it (None: the preset's), style None takes the first training style."""
     from hairbot.hair.styles import TRAIN_STYLES, make_hairstyle
@@ -124,10 +125,13 @@ def run_demo(cfg: DemoConfig, out: Path) -> dict:
     if stroke is not None:
         stroke.save(out / "stroke.json")
     moved = np.linalg.norm(final - hair.positions, axis=-1).max(axis=-1)
-    header = (f"hairbot sim: {style}, {cfg.preset}, {hair.positions.shape[0]} strands x {hair.positions.shape[1]} "
-              f"vertices, {steps} steps on {cfg.device}")
-    save_png(out / "compare.png", compare_image(hair.positions, final, stroke, steps * sim_cfg.dt,
-                                                moved > MOVED_M, header))
+    header = (
+        f"hairbot sim: {style}, {cfg.preset}, {hair.positions.shape[0]} strands x {hair.positions.shape[1]} "
+        f"vertices, {steps} steps on {cfg.device}"
+    )
+    save_png(
+        out / "compare.png", compare_image(hair.positions, final, stroke, steps * sim_cfg.dt, moved > MOVED_M, header)
+    )
     summary = {
         "style": style,
         "preset": cfg.preset,
@@ -157,18 +161,29 @@ def compare_image(
     in "before" and where it is at `t_after` in "after" (faded at its last pose if the stroke has ended), and a
     legend. before, after [S, N, 3] m. -> RGB uint8."""
     from hairbot.hair.render import (
-        PATH_COLOR, TOOL_COLOR, add_title, draw_path, draw_tool, label, legend, render_strands,
+        PATH_COLOR,
+        TOOL_COLOR,
+        add_title,
+        draw_path,
+        draw_tool,
+        label,
+        legend,
+        render_strands,
     )
 
     colors = np.where(np.asarray(moved, dtype=bool)[:, None], _MOVED_COLOR, _STILL_COLOR).astype(np.uint8)
     if stroke is None:
         after_text = f"after: t = {t_after:.2f} s, at rest (no comb)"
     elif t_after < stroke.duration_s:
-        after_text = (f"after: t = {t_after:.2f} s, mid-stroke ({t_after:.2f} of {stroke.duration_s:.2f} s; the "
-                      f"hair has not settled)")
+        after_text = (
+            f"after: t = {t_after:.2f} s, mid-stroke ({t_after:.2f} of {stroke.duration_s:.2f} s; the "
+            f"hair has not settled)"
+        )
     else:
-        after_text = (f"after: t = {t_after:.2f} s (stroke 0 - {stroke.duration_s:.2f} s, then "
-                      f"{t_after - stroke.duration_s:.2f} s at rest)")
+        after_text = (
+            f"after: t = {t_after:.2f} s (stroke 0 - {stroke.duration_s:.2f} s, then "
+            f"{t_after - stroke.duration_s:.2f} s at rest)"
+        )
     rows = []
     for positions, text, t in ((before, "before: t = 0 s", 0.0), (after, after_text, t_after)):
         panels = []
@@ -186,8 +201,10 @@ def compare_image(
             panels.append(panel)
         rows.append(add_title(np.concatenate(panels, axis=1), text))
     image = np.concatenate(rows, axis=0)
-    items = [(_MOVED_COLOR, f"{int(np.count_nonzero(moved))} strands moved > {MOVED_M * 1000:.0f} mm"),
-             (_STILL_COLOR, "other strands")]
+    items = [
+        (_MOVED_COLOR, f"{int(np.count_nonzero(moved))} strands moved > {MOVED_M * 1000:.0f} mm"),
+        (_STILL_COLOR, "other strands"),
+    ]
     if stroke is not None:
         comb = "comb (red: tip; pale: lifted off)" if t_after > stroke.duration_s else "comb (red: tip)"
         items = [(PATH_COLOR, "comb tip path (dot: start, arrow: end)"), (TOOL_COLOR, comb)] + items

@@ -7,7 +7,8 @@ with no checks, or one whose arrays are writable (plan_stroke returns them read-
 what runs), then calls the subclass's `_run`. Implementations:
 
 - `DryRunExecutor`: records every trajectory and its checks; moves nothing.
-- `XArmExecutor` (`hairbot.executors.xarm`): streams the joint targets to a UFactory arm with xarm-python-sdk (`XArmAPI`) in servo mode.
+- `XArmExecutor` (`hairbot.executors.xarm`): streams the joint targets to a UFactory arm with xarm-python-sdk
+  (`XArmAPI`) in servo mode.
 - `SimExecutor` (`hairbot.executors.sim`): the arm in MuJoCo, the hair in Warp, coupled per step.
 """
 
@@ -45,9 +46,13 @@ class ExecutionResult:
 
     def to_json(self) -> dict:
         return {
-            "executor": self.executor, "completed": self.completed, "samples_sent": self.samples_sent,
-            "duration_s": self.duration_s, "aborted_reason": self.aborted_reason,
-            "recovered_to_safe_pose": self.recovered_to_safe_pose, "log": list(self.log),
+            "executor": self.executor,
+            "completed": self.completed,
+            "samples_sent": self.samples_sent,
+            "duration_s": self.duration_s,
+            "aborted_reason": self.aborted_reason,
+            "recovered_to_safe_pose": self.recovered_to_safe_pose,
+            "log": list(self.log),
         }
 
 
@@ -60,8 +65,9 @@ class Executor(abc.ABC):
         """Run a planned, checked trajectory. Raises SafetyViolation if its report failed, ExecutionError if it
         was modified after planning or cannot be run."""
         if not isinstance(checked, CheckedTrajectory):
-            raise ExecutionError(f"{self.name}: expected a plan.CheckedTrajectory (from plan_stroke), got "
-                                 f"{type(checked).__name__}")
+            raise ExecutionError(
+                f"{self.name}: expected a plan.CheckedTrajectory (from plan_stroke), got {type(checked).__name__}"
+            )
         checked.report.raise_if_failed()
         if not checked.report.checks:
             raise ExecutionError(f"{self.name}: the trajectory has no safety checks; plan it with plan_stroke")
@@ -89,6 +95,13 @@ class DryRunExecutor(Executor):
     def _run(self, checked: CheckedTrajectory) -> ExecutionResult:
         self.history.append(checked)
         tr = checked.trajectory
-        return ExecutionResult(executor=self.name, completed=True, samples_sent=0, duration_s=tr.duration_s,
-                               log=[f"dry run: {len(tr)} samples at {tr.rate_hz:g} Hz, {tr.duration_s:.2f} s, "
-                                    f"{len(checked.report.checks)} checks passed"])
+        return ExecutionResult(
+            executor=self.name,
+            completed=True,
+            samples_sent=0,
+            duration_s=tr.duration_s,
+            log=[
+                f"dry run: {len(tr)} samples at {tr.rate_hz:g} Hz, {tr.duration_s:.2f} s, "
+                f"{len(checked.report.checks)} checks passed"
+            ],
+        )

@@ -65,8 +65,9 @@ class XArmConfig:
         if self.safe_pose_rad is not None:
             pose = np.asarray(self.safe_pose_rad, float)
             if pose.shape != (6,) or (pose < uf850.JOINT_LOWER).any() or (pose > uf850.JOINT_UPPER).any():
-                raise ConfigError(f"XArmConfig.safe_pose_rad: expected 6 angles inside the joint limits, got "
-                                  f"{self.safe_pose_rad!r}")
+                raise ConfigError(
+                    f"XArmConfig.safe_pose_rad: expected 6 angles inside the joint limits, got {self.safe_pose_rad!r}"
+                )
         if not (0 < self.safe_speed_deg_s <= 30):
             raise ConfigError(f"XArmConfig.safe_speed_deg_s: expected in (0, 30], got {self.safe_speed_deg_s}")
         if not (0 < self.safe_acc_deg_s2 <= 500):
@@ -117,8 +118,7 @@ class XArmExecutor(Executor):
         self.config = config or XArmConfig()
         self.config.validate()
         if sdk is None and not self.config.ip:
-            raise ConfigError("XArmExecutor: expected config.ip (the controller address) or an sdk object, "
-                              "got neither")
+            raise ConfigError("XArmExecutor: expected config.ip (the controller address) or an sdk object, got neither")
         self._sdk = sdk
         self._connected_here = False
         self._factory = sdk_factory
@@ -184,9 +184,11 @@ class XArmExecutor(Executor):
                 q_meas = self.read_joint_positions()
                 offset = float(np.abs(q_meas - tr.q[0]).max())
                 if offset > cfg.start_tolerance_rad:
-                    raise _Abort(f"the arm is {math.degrees(offset):.2f} deg from the trajectory start (tolerance "
-                                 f"{math.degrees(cfg.start_tolerance_rad):.2f} deg); plan from the measured "
-                                 "configuration")
+                    raise _Abort(
+                        f"the arm is {math.degrees(offset):.2f} deg from the trajectory start (tolerance "
+                        f"{math.degrees(cfg.start_tolerance_rad):.2f} deg); plan from the measured "
+                        "configuration"
+                    )
                 targets_deg = np.degrees(np.asarray(tr.q))  # [T, 6] rad -> deg, explicit
                 t0 = self._clock()
                 for k in range(len(tr)):
@@ -213,13 +215,24 @@ class XArmExecutor(Executor):
                     recovered = None
                 else:
                     recovered = self._abort(reason, checked)
-                return ExecutionResult(executor=self.name, completed=False, samples_sent=sent,
-                                       duration_s=self._clock() - started, aborted_reason=reason,
-                                       recovered_to_safe_pose=recovered, log=list(self.log))
+                return ExecutionResult(
+                    executor=self.name,
+                    completed=False,
+                    samples_sent=sent,
+                    duration_s=self._clock() - started,
+                    aborted_reason=reason,
+                    recovered_to_safe_pose=recovered,
+                    log=list(self.log),
+                )
         finally:
             self.disconnect()
-        return ExecutionResult(executor=self.name, completed=True, samples_sent=sent,
-                               duration_s=self._clock() - started, log=list(self.log))
+        return ExecutionResult(
+            executor=self.name,
+            completed=True,
+            samples_sent=sent,
+            duration_s=self._clock() - started,
+            log=list(self.log),
+        )
 
     def _enable(self, mode: int, where: str) -> None:
         """Clear errors and warnings, enable the motors, enter `mode`, ready state; then wait `settle_s` and
@@ -263,8 +276,14 @@ class XArmExecutor(Executor):
         safe = np.asarray(pose if pose is not None else checked.trajectory.q[0])
         try:
             self._enable(POSITION_MODE, "before the move to the safe pose")
-            self._call("set_servo_angle", angle=np.degrees(safe).tolist(), speed=self.config.safe_speed_deg_s,
-                       mvacc=self.config.safe_acc_deg_s2, is_radian=False, wait=True)
+            self._call(
+                "set_servo_angle",
+                angle=np.degrees(safe).tolist(),
+                speed=self.config.safe_speed_deg_s,
+                mvacc=self.config.safe_acc_deg_s2,
+                is_radian=False,
+                wait=True,
+            )
         except Exception as exc:
             reason = exc.reason if isinstance(exc, _Abort) else repr(exc)
             self.log.append(f"recovery failed: {reason}; the arm stays stopped")

@@ -96,8 +96,12 @@ class HairstyleConfig:
 
     def summary(self) -> str:
         """The parameters that set this style apart, on one line."""
-        flow = {"down": f"{self.parting} part" if self.parting != "none" else "from the crown",
-                "back": "swept back", "forward": "combed forward", "ponytail": "ponytail"}[self.comb]
+        flow = {
+            "down": f"{self.parting} part" if self.parting != "none" else "from the crown",
+            "back": "swept back",
+            "forward": "combed forward",
+            "ponytail": "ponytail",
+        }[self.comb]
         parts = [f"length {self.length * 100:.0f} cm", flow, f"droop {self.droop:g}"]
         if self.fringe_length:
             parts.append(f"fringe {self.fringe_length * 100:.0f} cm x {self.fringe_coverage:.0%}")
@@ -132,14 +136,17 @@ class HairstyleConfig:
         _check_choice("comb", self.comb, ("down", "back", "forward", "ponytail"))
         _check_choice("parting", self.parting, ("none", "side", "middle"))
         if self.parting != "none" and self.comb != "down":
-            raise ConfigError(f"parting must be 'none' unless comb is 'down', received parting={self.parting!r} "
-                              f"with comb={self.comb!r}")
+            raise ConfigError(
+                f"parting must be 'none' unless comb is 'down', received parting={self.parting!r} "
+                f"with comb={self.comb!r}"
+            )
         if self.parting == "side":
             if not 0.01 <= abs(self.part_x) <= 0.06:
                 raise ConfigError(f"a side part needs |part_x| in [0.01, 0.06] m, received {self.part_x!r}")
         elif self.part_x != 0.0:
-            raise ConfigError(f"part_x must be 0 unless parting='side', received part_x={self.part_x!r} "
-                              f"with parting={self.parting!r}")
+            raise ConfigError(
+                f"part_x must be 0 unless parting='side', received part_x={self.part_x!r} with parting={self.parting!r}"
+            )
         _check_range("comb_strength", self.comb_strength, 0.0, 10.0)
         _check_range("lift", self.lift, 0.002, 0.2)
         _check_range("volume", self.volume, 0.0, 0.05)
@@ -147,8 +154,10 @@ class HairstyleConfig:
         _check_range("fringe_length", self.fringe_length, 0.0, 0.3)
         _check_range("fringe_coverage", self.fringe_coverage, 0.0, 1.0)
         if (self.fringe_length > 0.0) != (self.fringe_coverage > 0.0):
-            raise ConfigError(f"fringe_length and fringe_coverage must both be 0 or both > 0, received "
-                              f"{self.fringe_length!r} and {self.fringe_coverage!r}")
+            raise ConfigError(
+                f"fringe_length and fringe_coverage must both be 0 or both > 0, received "
+                f"{self.fringe_length!r} and {self.fringe_coverage!r}"
+            )
         _check_range("droop", self.droop, 0.0, 10.0)
         _check_range("curl_radius", self.curl_radius, 0.0, 0.05)
         _check_range("curl_pitch", self.curl_pitch, 0.005, 0.5)
@@ -162,8 +171,10 @@ class HairstyleConfig:
         _check_int("clumps", self.clumps, 0, self.num_strands)
         _check_range("clump_strength", self.clump_strength, 0.0, 1.0)
         if (self.clumps > 0) != (self.clump_strength > 0.0):
-            raise ConfigError(f"clumps and clump_strength must both be 0 or both > 0, received {self.clumps!r} "
-                              f"and {self.clump_strength!r}")
+            raise ConfigError(
+                f"clumps and clump_strength must both be 0 or both > 0, received {self.clumps!r} "
+                f"and {self.clump_strength!r}"
+            )
         _check_range("layering", self.layering, 0.0, 0.9)
         if self.cut_height is not None:
             _check_range("cut_height", self.cut_height, -0.5, SCALP_TOP_Z)

@@ -48,8 +48,15 @@ face-toward-+y axes: (x, y, z) -> (-x, z, y). A proper rotation (det +1), so cur
 
 _HAIR_HEADER = np.dtype(
     [
-        ("magic", "S4"), ("hairs", "<u4"), ("points", "<u4"), ("flags", "<u4"), ("segments", "<u4"),
-        ("thickness", "<f4"), ("transparency", "<f4"), ("color", "<f4", 3), ("info", "S88"),
+        ("magic", "S4"),
+        ("hairs", "<u4"),
+        ("points", "<u4"),
+        ("flags", "<u4"),
+        ("segments", "<u4"),
+        ("thickness", "<f4"),
+        ("transparency", "<f4"),
+        ("color", "<f4", 3),
+        ("info", "S88"),
     ]
 )
 _HAIR_MAGIC = b"HAIR"
@@ -58,9 +65,7 @@ _NPZ_MAGIC = b"PK\x03\x04"
 
 
 # ---------------------------------------------------------------------------------------------------------
-def load_hair(
-    path: str | Path, *, num_vertices: int | None = None, transform: np.ndarray | None = None
-) -> Strands:
+def load_hair(path: str | Path, *, num_vertices: int | None = None, transform: np.ndarray | None = None) -> Strands:
     """Read a hair file (format from the suffix) into `Strands`.
 
     num_vertices: resample every strand by arc length to this many vertices. When None, `.npz` files and

@@ -101,8 +101,9 @@ def generate_hairstyle(cfg: HairstyleConfig) -> Strands:
         entered = in_face_guard(dense, _GUARD_MARGIN_M) & (np.arange(dense.shape[1])[None, :] < counts[:, None])
         counts = np.where(entered.any(axis=1), np.maximum(np.argmax(entered, axis=1), 2), counts)
     positions = resample_polylines(dense, counts, cfg.num_vertices, equal_chords=True).astype(np.float64)
-    arc = np.concatenate([np.zeros((len(positions), 1)),
-                          np.cumsum(np.linalg.norm(np.diff(positions, axis=1), axis=-1), axis=1)], axis=1)
+    arc = np.concatenate(
+        [np.zeros((len(positions), 1)), np.cumsum(np.linalg.norm(np.diff(positions, axis=1), axis=-1), axis=1)], axis=1
+    )
     positions = _push_outside(positions, clearance(arc, cfg.standoff), field)  # a safety net; rarely moves
     return Strands(positions, style=cfg.name, twist_gap=cfg.twist_gap)
 
@@ -317,8 +318,9 @@ def _curl(plan: _Plan, phase: np.ndarray, dense: np.ndarray, counts: np.ndarray,
     helper = np.where(np.abs(t[:, 0, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
     u[:, 0] = _unit(np.cross(t[:, 0], helper))
     for j in range(1, m):
-        u[:, j] = _unit(u[:, j - 1] - np.einsum("ij,ij->i", u[:, j - 1], t[:, j])[:, None] * t[:, j],
-                        fallback=u[:, j - 1])
+        u[:, j] = _unit(
+            u[:, j - 1] - np.einsum("ij,ij->i", u[:, j - 1], t[:, j])[:, None] * t[:, j], fallback=u[:, j - 1]
+        )
     v = np.cross(t, u)
     arc = np.arange(m)[None, :] * step
     angle = phase[:, None] + 2.0 * np.pi * arc / plan.pitch[:, None]

@@ -102,8 +102,15 @@ def render_strands(
     a16 = np.round(a * (1 << shift)).astype(np.int64)
     b16 = np.round(b * (1 << shift)).astype(np.int64)
     for i in order:
-        cv2.line(image, (int(a16[i, 0]), int(a16[i, 1])), (int(b16[i, 0]), int(b16[i, 1])),
-                 tuple(int(c) for c in colors[i]), thickness, cv2.LINE_AA, shift)
+        cv2.line(
+            image,
+            (int(a16[i, 0]), int(a16[i, 1])),
+            (int(b16[i, 0]), int(b16[i, 1])),
+            tuple(int(c) for c in colors[i]),
+            thickness,
+            cv2.LINE_AA,
+            shift,
+        )
     return image
 
 
@@ -184,8 +191,16 @@ def draw_path(
         if k < len(back) and back[-1] > 1.0:
             tail = px[::-1][min(k, len(px) - 1)]
             tip = px[-1]
-            cv2.arrowedLine(image, tuple(int(v) for v in np.round(tail)), tuple(int(v) for v in np.round(tip)),
-                            tuple(int(c) for c in color), thickness + 1, cv2.LINE_AA, 0, 0.9)
+            cv2.arrowedLine(
+                image,
+                tuple(int(v) for v in np.round(tail)),
+                tuple(int(v) for v in np.round(tip)),
+                tuple(int(c) for c in color),
+                thickness + 1,
+                cv2.LINE_AA,
+                0,
+                0.9,
+            )
     return image
 
 
@@ -203,8 +218,9 @@ def draw_tool(
     `radius` m thick) over a `render_strands` image of the same view, in place, on top. Returns the image."""
     tip = np.asarray(tip, dtype=np.float64)
     axis = np.asarray(axis, dtype=np.float64)
-    ends = project(np.stack([tip, tip + axis / max(np.linalg.norm(axis), 1e-12) * length]), view=view,
-                   size=_size(image))
+    ends = project(
+        np.stack([tip, tip + axis / max(np.linalg.norm(axis), 1e-12) * length]), view=view, size=_size(image)
+    )
     _, _, scale, _ = _camera(view, _size(image))
     width = max(3, int(round(2 * radius * scale)))
     a, b = (tuple(int(v) for v in np.round(p)) for p in ends)
@@ -232,8 +248,9 @@ def add_title(image: np.ndarray, text: str, *, height: int = 24, scale: float = 
     return np.concatenate([bar, image], axis=0)
 
 
-def legend(items: Sequence[tuple[tuple[int, int, int], str]], width: int, *, height: int = 26,
-           scale: float = 0.42) -> np.ndarray:
+def legend(
+    items: Sequence[tuple[tuple[int, int, int], str]], width: int, *, height: int = 26, scale: float = 0.42
+) -> np.ndarray:
     """A white bar `width` px wide: for each (colour, text) a filled swatch and its text, left to right, on as
     many rows of `height` px as they need."""
     font = cv2.FONT_HERSHEY_SIMPLEX

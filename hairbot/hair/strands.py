@@ -81,7 +81,7 @@ class Strands:
         padded = np.zeros((len(cleaned), int(counts.max()), 3))
         for i, p in enumerate(cleaned):
             padded[i, : len(p)] = p
-            padded[i, len(p):] = p[-1]
+            padded[i, len(p) :] = p[-1]
         return cls(resample_polylines(padded, counts, n), style=style, twist_gap=twist_gap)
 
     # ----------------------------------------------------------------------------------------------------

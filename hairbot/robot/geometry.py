@@ -38,8 +38,14 @@ def _head_bounds(head: HeadModel) -> tuple:
     if key not in _HEAD_BOUNDS:
         b_lo, b_hi = head.bounds
         grid_hi = head.origin + (np.array(head.sdf_grid.shape) - 1) * head.voxel
-        _HEAD_BOUNDS[key] = (b_lo, b_hi, 0.5 * (b_lo + b_hi), 0.5 * float(np.linalg.norm(b_hi - b_lo)),
-                             head.origin, grid_hi)
+        _HEAD_BOUNDS[key] = (
+            b_lo,
+            b_hi,
+            0.5 * (b_lo + b_hi),
+            0.5 * float(np.linalg.norm(b_hi - b_lo)),
+            head.origin,
+            grid_hi,
+        )
     return _HEAD_BOUNDS[key]
 
 
@@ -101,8 +107,9 @@ def _shape_points(robot: RobotModel, spacing: tuple[float, float], tool_only: bo
     return tuple(groups)
 
 
-def arm_geometry(robot: RobotModel, q: np.ndarray, spacing: tuple[float, float] = (0.02, 0.01),
-                 tool_only: bool = False) -> ArmGeometry:
+def arm_geometry(
+    robot: RobotModel, q: np.ndarray, spacing: tuple[float, float] = (0.02, 0.01), tool_only: bool = False
+) -> ArmGeometry:
     """Batched forward kinematics (DH) of the robot's collision shapes and tool tip, head frame.
     q [T, 6] -> ArmGeometry (points with radii inflated by half their spacing: see `_shape_points`).
     tool_only: only the shapes in TOOL_SHAPES (cheaper; for speed checks)."""
@@ -120,9 +127,13 @@ def arm_geometry(robot: RobotModel, q: np.ndarray, spacing: tuple[float, float] 
         chunks.append(local @ T[:, :3, :3].transpose(0, 2, 1) + T[:, None, :3, 3])  # [T, n, 3]
     T_tip = frames[6] @ robot.T_flange_tip
     return ArmGeometry(
-        points=np.concatenate(chunks, axis=1), radius=np.concatenate([g[2] for g in groups]),
-        link=np.concatenate([np.full(len(g[1]), g[0]) for g in groups]), shape=np.concatenate([g[3] for g in groups]),
-        names=tuple(s.name for s in robot.collision_shapes), tip=T_tip[:, :3, 3], axis=-T_tip[:, :3, 2],
+        points=np.concatenate(chunks, axis=1),
+        radius=np.concatenate([g[2] for g in groups]),
+        link=np.concatenate([np.full(len(g[1]), g[0]) for g in groups]),
+        shape=np.concatenate([g[3] for g in groups]),
+        names=tuple(s.name for s in robot.collision_shapes),
+        tip=T_tip[:, :3, 3],
+        axis=-T_tip[:, :3, 2],
         dist_from_tip=np.concatenate([g[4] for g in groups]),
     )
 
@@ -137,14 +148,27 @@ at their joints by construction and are not compared.)"""
 def self_pairs(robot: RobotModel) -> tuple:
     """(links [S], p0 [S, 3], p1 [S, 3], pair index arrays i [K], j [K], radii [K], half lengths [K])."""
     shapes = robot.collision_shapes
-    pairs = [(i, j) for a, b in SELF_PAIRS for i, si in enumerate(shapes) if si.link in a
-             for j, sj in enumerate(shapes) if sj.link in b]
+    pairs = [
+        (i, j)
+        for a, b in SELF_PAIRS
+        for i, si in enumerate(shapes)
+        if si.link in a
+        for j, sj in enumerate(shapes)
+        if sj.link in b
+    ]
     i = np.array([p[0] for p in pairs], dtype=np.int64)
     j = np.array([p[1] for p in pairs], dtype=np.int64)
     radius = np.array([s.radius for s in shapes])
     length = np.array([np.linalg.norm(s.p1 - s.p0) for s in shapes])
-    return (np.array([s.link for s in shapes]), np.stack([s.p0 for s in shapes]), np.stack([s.p1 for s in shapes]),
-            i, j, radius[i] + radius[j], 0.5 * (length[i] + length[j]))
+    return (
+        np.array([s.link for s in shapes]),
+        np.stack([s.p0 for s in shapes]),
+        np.stack([s.p1 for s in shapes]),
+        i,
+        j,
+        radius[i] + radius[j],
+        0.5 * (length[i] + length[j]),
+    )
 
 
 def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:

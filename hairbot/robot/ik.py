@@ -37,10 +37,10 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from hairbot.assets import ENV_GEOMS, FLANGE_SITE, IK_ROBOT_GEOMS
 from hairbot.errors import ConfigError, UnreachablePose
 from hairbot.head import HeadModel, default_head
 from hairbot.robot import uf850_constants as uf850
-from hairbot.assets import ENV_GEOMS, FLANGE_SITE, IK_ROBOT_GEOMS
 from hairbot.robot.model import RobotModel
 
 MAX_REACH_M = uf850.DH_MODIFIED[2, 1] + math.hypot(uf850.DH_MODIFIED[3, 1], uf850.DH_MODIFIED[3, 2])
@@ -92,9 +92,17 @@ class IKConfig:
 
     def validate(self) -> None:
         positive = (
-            "position_tolerance_m", "axis_tolerance_rad", "converge_position_m", "converge_axis_rad",
-            "max_step_m", "max_step_rad", "first_pose_dt_s", "velocity_scale", "collision_detection_m",
-            "wrist_damping", "axis_cost",
+            "position_tolerance_m",
+            "axis_tolerance_rad",
+            "converge_position_m",
+            "converge_axis_rad",
+            "max_step_m",
+            "max_step_rad",
+            "first_pose_dt_s",
+            "velocity_scale",
+            "collision_detection_m",
+            "wrist_damping",
+            "axis_cost",
         )
         for name in positive:
             value = getattr(self, name)
@@ -107,23 +115,26 @@ class IKConfig:
         if self.velocity_scale > 1.0:
             raise ConfigError(f"IKConfig.velocity_scale: expected <= 1, got {self.velocity_scale}")
         if self.converge_position_m > self.position_tolerance_m:
-            raise ConfigError("IKConfig.converge_position_m must not exceed position_tolerance_m "
-                              f"({self.converge_position_m} > {self.position_tolerance_m})")
+            raise ConfigError(
+                "IKConfig.converge_position_m must not exceed position_tolerance_m "
+                f"({self.converge_position_m} > {self.position_tolerance_m})"
+            )
         if not (0.0 <= self.joint_limit_margin_rad < 0.2):
-            raise ConfigError(f"IKConfig.joint_limit_margin_rad: expected in [0, 0.2), got "
-                              f"{self.joint_limit_margin_rad}")
+            raise ConfigError(
+                f"IKConfig.joint_limit_margin_rad: expected in [0, 0.2), got {self.joint_limit_margin_rad}"
+            )
         if not (0.0 <= self.collision_margin_m < self.collision_detection_m):
-            raise ConfigError("IKConfig.collision_margin_m: expected in [0, collision_detection_m), got "
-                              f"{self.collision_margin_m} (detection {self.collision_detection_m})")
+            raise ConfigError(
+                "IKConfig.collision_margin_m: expected in [0, collision_detection_m), got "
+                f"{self.collision_margin_m} (detection {self.collision_detection_m})"
+            )
         if self.max_tip_penetration_m < 0:
             raise ConfigError(f"IKConfig.max_tip_penetration_m: expected >= 0, got {self.max_tip_penetration_m}")
         if self.solver not in ("daqp", "quadprog", "osqp", "proxqp"):
             raise ConfigError(f"IKConfig.solver: expected one of daqp, quadprog, osqp, proxqp; got {self.solver!r}")
 
 
-def flange_targets(
-    tips: np.ndarray, axes: np.ndarray, T_flange_tip: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def flange_targets(tips: np.ndarray, axes: np.ndarray, T_flange_tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Flange positions and flange z axes for tool poses (any frame; output in the same frame).
 
     tips [N, 3] m, axes [N, 3] unit (tip -> flange) -> (flange positions [N, 3], flange z axes [N, 3]).
@@ -132,8 +143,10 @@ def flange_targets(
     """
     R, p = T_flange_tip[:3, :3], T_flange_tip[:3, 3]
     if not (np.allclose(R[:, 2], [0, 0, 1], atol=1e-9) and np.allclose(p[:2], 0, atol=1e-9) and p[2] > 0):
-        raise ConfigError("flange_targets: expected a tool coaxial with the flange (tip on flange +z), got "
-                          f"T_flange_tip = {np.round(T_flange_tip, 4).tolist()}")
+        raise ConfigError(
+            "flange_targets: expected a tool coaxial with the flange (tip on flange +z), got "
+            f"T_flange_tip = {np.round(T_flange_tip, 4).tolist()}"
+        )
     axes = np.asarray(axes, dtype=np.float64)
     axes = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
     return np.asarray(tips, dtype=np.float64) + p[2] * axes, -axes
@@ -163,8 +176,9 @@ def interpolate_poses(
         angle = math.acos(float(np.clip(axes[i - 1] @ axes[i], -1.0, 1.0)))
         dist = float(np.linalg.norm(tips[i] - tips[i - 1]))
         counts.append(max(1, math.ceil(max(dist / max_step_m, angle / max_step_rad) - 1e-9)))
-    key = np.concatenate([np.zeros(1, dtype=np.int64)] + [np.full(n, i, dtype=np.int64) for i, n in
-                                                           enumerate(counts) if i > 0])
+    key = np.concatenate(
+        [np.zeros(1, dtype=np.int64)] + [np.full(n, i, dtype=np.int64) for i, n in enumerate(counts) if i > 0]
+    )
     frac = np.concatenate([[1.0]] + [np.arange(1, n + 1) / n for i, n in enumerate(counts) if i > 0])
     prev = times[np.maximum(key - 1, 0)]
     tau = np.where(key == 0, times[0], prev + frac * (times[key] - prev))
@@ -268,8 +282,7 @@ class StrokeIK:
     def _step(self, p_target: np.ndarray, z_target: np.ndarray, dt: float) -> None:
         d = self.configuration.data
         R = d.site_xmat[self._site].reshape(3, 3)
-        self.position_task.set_target(self._SE3.from_rotation_and_translation(
-            self._mink.SO3.from_matrix(R), p_target))
+        self.position_task.set_target(self._SE3.from_rotation_and_translation(self._mink.SO3.from_matrix(R), p_target))
         self.axis_task.set_target(z_target)
         v = self._mink.solve_ik(
             self.configuration, self.tasks, dt, self.config.solver, damping=self.config.damping, limits=self.limits
@@ -300,14 +313,16 @@ class StrokeIK:
         excess = np.linalg.norm(wrist_world - self._shoulder_world, axis=1) - MAX_REACH_M
         if (excess > 0).any():
             i = int(np.argmax(excess > 0))  # the first one along the stroke
-            raise UnreachablePose(int(key[i]), float(excess[i]),
-                                  f"the wrist would be {excess[i] * 1000:.0f} mm beyond the arm's reach")
+            raise UnreachablePose(
+                int(key[i]), float(excess[i]), f"the wrist would be {excess[i] * 1000:.0f} mm beyond the arm's reach"
+            )
         depth = -self.head.sdf(tips_head)
         deep = depth > self.config.max_tip_penetration_m
         if deep.any():
             i = int(np.argmax(deep))
-            raise UnreachablePose(int(key[i]), float(depth[i]),
-                                  f"the tool tip is {depth[i] * 1000:.1f} mm inside the head")
+            raise UnreachablePose(
+                int(key[i]), float(depth[i]), f"the tool tip is {depth[i] * 1000:.1f} mm inside the head"
+            )
 
     def solve(
         self,
@@ -336,8 +351,11 @@ class StrokeIK:
         q_seed = np.asarray(q_seed, dtype=np.float64)
         margin = cfg.joint_limit_margin_rad
         if (q_seed < uf850.JOINT_LOWER).any() or (q_seed > uf850.JOINT_UPPER).any():
-            raise UnreachablePose(int(key[0]), math.inf, f"the seed configuration {np.round(q_seed, 4).tolist()} "
-                                  "is outside the joint limits")
+            raise UnreachablePose(
+                int(key[0]),
+                math.inf,
+                f"the seed configuration {np.round(q_seed, 4).tolist()} is outside the joint limits",
+            )
         self._set_q(np.clip(q_seed, uf850.JOINT_LOWER + margin, uf850.JOINT_UPPER - margin))
         n = len(tips_head)
         q_out = np.empty((n, uf850.NUM_JOINTS))
@@ -360,8 +378,12 @@ class StrokeIK:
                 try:
                     self._step(p_world[i], z_world[i], dt)
                 except self._mink.NoSolutionFound:
-                    raise _unreachable(int(key[i]), ep, i, "the IK problem became infeasible (joint limits and "
-                                       "collision constraints cannot all hold)") from None
+                    raise _unreachable(
+                        int(key[i]),
+                        ep,
+                        i,
+                        "the IK problem became infeasible (joint limits and collision constraints cannot all hold)",
+                    ) from None
                 total += 1
                 ep, ea = self._errors(p_world[i], z_world[i])
             if i == 0:
@@ -373,14 +395,18 @@ class StrokeIK:
         dist, pair = self.min_env_distance()
         if dist < 0:
             raise _unreachable(int(key[-1]), -dist, n - 1, f"{pair} penetrate by {-dist * 1000:.1f} mm")
-        return IKResult(q=q_out, position_error_m=e_pos, axis_error_rad=e_axis, iterations=total,
-                        first_pose_iterations=first)
+        return IKResult(
+            q=q_out, position_error_m=e_pos, axis_error_rad=e_axis, iterations=total, first_pose_iterations=first
+        )
 
     def _diagnose(self, ep: float, ea: float, i: int) -> str:
         q = self._q()
         margin = self.config.joint_limit_margin_rad + 1e-3
-        at_limit = [uf850.JOINT_NAMES[j] for j in range(6) if q[j] < uf850.JOINT_LOWER[j] + margin or
-                    q[j] > uf850.JOINT_UPPER[j] - margin]
+        at_limit = [
+            uf850.JOINT_NAMES[j]
+            for j in range(6)
+            if q[j] < uf850.JOINT_LOWER[j] + margin or q[j] > uf850.JOINT_UPPER[j] - margin
+        ]
         dist, pair = self.min_env_distance()
         why = []
         if at_limit:
@@ -388,6 +414,8 @@ class StrokeIK:
         if dist < self.config.collision_margin_m + 2e-3:
             why.append(f"collision constraint active ({pair}, {dist * 1000:.1f} mm)")
         reason = "; ".join(why) if why else "did not converge"
-        return (f"tip off by {ep * 1000:.2f} mm, axis by {math.degrees(ea):.2f} deg at sub-target {i} "
-                f"(tolerance {self.config.position_tolerance_m * 1000:.1f} mm / "
-                f"{math.degrees(self.config.axis_tolerance_rad):.1f} deg): {reason}")
+        return (
+            f"tip off by {ep * 1000:.2f} mm, axis by {math.degrees(ea):.2f} deg at sub-target {i} "
+            f"(tolerance {self.config.position_tolerance_m * 1000:.1f} mm / "
+            f"{math.degrees(self.config.axis_tolerance_rad):.1f} deg): {reason}"
+        )

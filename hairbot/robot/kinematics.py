@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hairbot.robot import uf850_constants as uf850
 from hairbot.assets import T_FLANGE_TIP, uf850_urdf_path
 from hairbot.errors import ModelError
+from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.uf850_constants import dh_flange_pose, dh_link_poses
 
 __all__ = ["ArmKinematics", "dh_flange_pose", "dh_link_poses", "tool_tip_and_axis"]

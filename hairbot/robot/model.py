@@ -34,12 +34,12 @@ from hairbot.assets import (  # noqa: F401  (re-exported: the names users import
     comb_mjcf_path,
     combing_scene_path,
     combing_scene_xml,
-    pose as _pose,
     uf850_mjcf_path,
     uf850_urdf_path,
     write_combing_scene,
 )
 from hairbot.assets import main as assets_main
+from hairbot.assets import pose as _pose
 from hairbot.errors import ModelError  # noqa: F401
 from hairbot.robot import uf850_constants as uf850
 
@@ -79,7 +79,9 @@ class RobotModel:
         except KeyError as exc:
             raise ModelError(f"{self.path or 'model'}: missing element {exc}; expected the combing scene") from None
         if m.nq != uf850.NUM_JOINTS:
-            raise ModelError(f"{self.path or 'model'}: expected {uf850.NUM_JOINTS} joints in the scene, got nq = {m.nq}")
+            raise ModelError(
+                f"{self.path or 'model'}: expected {uf850.NUM_JOINTS} joints in the scene, got nq = {m.nq}"
+            )
         # The generated XML rounds joint ranges to 6 digits; restore the exact limits (what the IK enforces).
         jnt = [m.joint(n).id for n in uf850.JOINT_NAMES]
         if np.abs(m.jnt_range[jnt] - np.stack([uf850.JOINT_LOWER, uf850.JOINT_UPPER], 1)).max() > 1e-4:
@@ -200,8 +202,9 @@ class RobotModel:
             else:
                 radius = float(m.geom_rbound[g])
                 p0 = p1 = T_lg[:3, 3]
-            shapes.append(CollisionShape(name=m.geom(g).name, link=link, p0=p0.copy(), p1=p1.copy(),
-                                         radius=float(radius)))
+            shapes.append(
+                CollisionShape(name=m.geom(g).name, link=link, p0=p0.copy(), p1=p1.copy(), radius=float(radius))
+            )
         return tuple(shapes)
 
     def geom_ids(self, names: tuple[str, ...]) -> list[int]:

@@ -33,10 +33,22 @@ from hairbot.robot.ik import IKConfig, StrokeIK, interpolate_poses
 from hairbot.robot.kinematics import tool_tip_and_axis
 from hairbot.robot.model import RobotModel, default_robot
 from hairbot.robot.safety import (
-    CheckResult, SafetyConfig, SafetyReport, _check, arm_geometry, check_trajectory, head_distance,
+    CheckResult,
+    SafetyConfig,
+    SafetyReport,
+    arm_geometry,
+    check_trajectory,
+    head_distance,
+    make_check,
 )
 from hairbot.robot.timing import (
-    JointLimits, JointTrajectory, TimingConfig, concatenate, move_at_rest, time_path, verify_limits,
+    JointLimits,
+    JointTrajectory,
+    TimingConfig,
+    concatenate,
+    move_at_rest,
+    time_path,
+    verify_limits,
 )
 from hairbot.stroke import Stroke
 
@@ -74,8 +86,9 @@ class PlanConfig:
         if not (math.isfinite(self.approach_m) and 0.005 <= self.approach_m <= 0.3):
             raise ConfigError(f"PlanConfig.approach_m: expected in [0.005, 0.3] m, got {self.approach_m}")
         if not (math.isfinite(self.approach_speed_m_s) and 0.0 < self.approach_speed_m_s <= 0.15):
-            raise ConfigError(f"PlanConfig.approach_speed_m_s: expected in (0, 0.15] m/s, got "
-                              f"{self.approach_speed_m_s}")
+            raise ConfigError(
+                f"PlanConfig.approach_speed_m_s: expected in (0, 0.15] m/s, got {self.approach_speed_m_s}"
+            )
         if not (math.isfinite(self.corner_deg) and 0.0 < self.corner_deg < 180.0):
             raise ConfigError(f"PlanConfig.corner_deg: expected in (0, 180) degrees, got {self.corner_deg}")
         if not (math.isfinite(self.tracking_tolerance_m) and self.tracking_tolerance_m > 0):
@@ -139,8 +152,9 @@ class CheckedTrajectory:
 class StrokePlanner:
     """Plans strokes on one robot model with one configuration (reuses its IK problem between calls)."""
 
-    def __init__(self, robot: RobotModel | None = None, config: PlanConfig | None = None,
-                 head: HeadModel | None = None):
+    def __init__(
+        self, robot: RobotModel | None = None, config: PlanConfig | None = None, head: HeadModel | None = None
+    ):
         self.config = config or PlanConfig()
         self.config.validate()
         self.robot = robot or default_robot()
@@ -182,8 +196,13 @@ class StrokePlanner:
             stretch *= ratio * 1.02
         return move, {"stretch": stretch, "limited_by": "speed cap" if stretch > 1 else ""}
 
-    def plan(self, stroke: Stroke, q_start: np.ndarray, hair_force_n: np.ndarray | None = None,
-             raise_on_violation: bool = True) -> CheckedTrajectory:
+    def plan(
+        self,
+        stroke: Stroke,
+        q_start: np.ndarray,
+        hair_force_n: np.ndarray | None = None,
+        raise_on_violation: bool = True,
+    ) -> CheckedTrajectory:
         cfg = self.config
         q_start = np.asarray(q_start, dtype=np.float64)
         if q_start.shape != (uf850.NUM_JOINTS,) or not np.isfinite(q_start).all():
@@ -198,11 +217,13 @@ class StrokePlanner:
         pieces = [_straight_piece("descent", pre, tips[0], axes[0], 0, step, angle, cfg.approach_speed_m_s)]
         cuts = stroke_corners(tips, math.radians(cfg.corner_deg))
         for a, b in zip(cuts[:-1], cuts[1:]):
-            p_tips, p_axes, p_key, p_tau = interpolate_poses(tips[a:b + 1], axes[a:b + 1], step, angle,
-                                                             times=times[a:b + 1], smooth=True)
+            p_tips, p_axes, p_key, p_tau = interpolate_poses(
+                tips[a : b + 1], axes[a : b + 1], step, angle, times=times[a : b + 1], smooth=True
+            )
             pieces.append(_Piece("stroke", p_tips, p_axes, p_key + a, p_tau - p_tau[0], 1.0))
-        pieces.append(_straight_piece("retreat", tips[-1], post, axes[-1], len(tips) - 1, step, angle,
-                                      cfg.approach_speed_m_s))
+        pieces.append(
+            _straight_piece("retreat", tips[-1], post, axes[-1], len(tips) - 1, step, angle, cfg.approach_speed_m_s)
+        )
         # One list of IK sub-targets; consecutive pieces share their end pose.
         all_tips = np.concatenate([pieces[0].tips] + [p.tips[1:] for p in pieces[1:]])
         all_axes = np.concatenate([pieces[0].axes] + [p.axes[1:] for p in pieces[1:]])
@@ -214,8 +235,9 @@ class StrokePlanner:
         try:
             ik = self.ik.solve(q_start, all_tips, all_axes, dt_nominal, key)
         except UnreachablePose as exc:
-            raise UnreachablePose(exc.index, exc.residual,
-                                  _phase_of(exc, pieces, starts, key) + str(exc).split(": ", 1)[-1]) from None
+            raise UnreachablePose(
+                exc.index, exc.residual, _phase_of(exc, pieces, starts, key) + str(exc).split(": ", 1)[-1]
+            ) from None
         t1 = time.perf_counter()
 
         # Timing.
@@ -230,8 +252,15 @@ class StrokePlanner:
             approach, timing_info["approach"] = self._approach_move(q_start, ik.q[0], free_limits, dt)
             parts.append(("approach", *approach))
         for i, p in enumerate(pieces):
-            *move, info = time_path(ik.q[starts[i]:starts[i + 1] + 1], p.tau, p.speed, tc.ramp_s, stroke_limits, dt,
-                                    speed_ratio=lambda qq: self._speed_cap_ratio(qq, dt))
+            *move, info = time_path(
+                ik.q[starts[i] : starts[i + 1] + 1],
+                p.tau,
+                p.speed,
+                tc.ramp_s,
+                stroke_limits,
+                dt,
+                speed_ratio=lambda qq: self._speed_cap_ratio(qq, dt),
+            )
             parts.append((p.label, *move))
             piece_info.setdefault(p.label, []).append(info)
         for label, infos in piece_info.items():
@@ -249,21 +278,42 @@ class StrokePlanner:
         tip_h = tip_b @ T_hb[:3, :3].T + T_hb[:3, 3]
         axis_h = axis_b @ T_hb[:3, :3].T
         planning = [
-            _check("ik_position_residual", float(ik.position_error_m.max()), cfg.ik.position_tolerance_m, "m",
-                   "max", None, "largest tip residual over all IK sub-targets"),
-            _check("ik_axis_residual", float(ik.axis_error_rad.max()), cfg.ik.axis_tolerance_rad, "rad", "max", None,
-                   "largest tool-axis residual over all IK sub-targets"),
+            make_check(
+                "ik_position_residual",
+                float(ik.position_error_m.max()),
+                cfg.ik.position_tolerance_m,
+                "m",
+                "max",
+                None,
+                "largest tip residual over all IK sub-targets",
+            ),
+            make_check(
+                "ik_axis_residual",
+                float(ik.axis_error_rad.max()),
+                cfg.ik.axis_tolerance_rad,
+                "rad",
+                "max",
+                None,
+                "largest tool-axis residual over all IK sub-targets",
+            ),
             _tracking_check(traj, tip_h, all_tips, cfg.tracking_tolerance_m),
         ]
-        report = check_trajectory(traj.t, traj.q, traj.qd, traj.qdd, self.robot, cfg.safety, self.head,
-                                  hair_force_n=hair_force_n)
+        report = check_trajectory(
+            traj.t, traj.q, traj.qd, traj.qdd, self.robot, cfg.safety, self.head, hair_force_n=hair_force_n
+        )
         report = SafetyReport(checks=planning + report.checks)
         t3 = time.perf_counter()
         for a in (tip_h, axis_h):
             a.setflags(write=False)
         result = CheckedTrajectory(
-            trajectory=traj, report=report, T_head_base=T_hb.copy(), T_flange_tip=self.robot.T_flange_tip,
-            tool_tip_head=tip_h, tool_axis_head=axis_h, stroke=stroke, q_start=q_start.copy(),
+            trajectory=traj,
+            report=report,
+            T_head_base=T_hb.copy(),
+            T_flange_tip=self.robot.T_flange_tip,
+            tool_tip_head=tip_h,
+            tool_axis_head=axis_h,
+            stroke=stroke,
+            q_start=q_start.copy(),
             ik_iterations=ik.iterations,
             timings_s={"ik": t1 - t0, "timing": t2 - t1, "safety": t3 - t2, "total": t3 - t0},
             timing_info=timing_info,
@@ -286,8 +336,16 @@ class _Piece:
     speed: float
 
 
-def _straight_piece(label: str, start: np.ndarray, end: np.ndarray, axis: np.ndarray, key: int, step: float,
-                    angle: float, speed_m_s: float) -> _Piece:
+def _straight_piece(
+    label: str,
+    start: np.ndarray,
+    end: np.ndarray,
+    axis: np.ndarray,
+    key: int,
+    step: float,
+    angle: float,
+    speed_m_s: float,
+) -> _Piece:
     """A straight move of the tip at a fixed axis (along the axis needs fewer IK sub-targets than a curve)."""
     tips, axes, _, _ = interpolate_poses(np.stack([start, end]), np.stack([axis, axis]), 2 * step, angle)
     return _Piece(label, tips, axes, np.full(len(tips), key), np.linalg.norm(tips - tips[0], axis=1), speed_m_s)
@@ -318,7 +376,8 @@ def _phase_of(exc: UnreachablePose, pieces: list[_Piece], starts: np.ndarray, ke
         return "reaching the pre-stroke pose (pose 0 backed off along its axis) from the start configuration: "
     label = pieces[min(int(np.searchsorted(starts, i, side="left")) - 1, len(pieces) - 1)].label
     return {"descent": "descending onto pose 0: ", "stroke": f"tracking the stroke toward pose {key[i]}: "}.get(
-        label, f"retreating from pose {key[i]}: ")
+        label, f"retreating from pose {key[i]}: "
+    )
 
 
 def _tracking_check(traj: JointTrajectory, tip_h: np.ndarray, path: np.ndarray, tol: float) -> CheckResult:
@@ -336,8 +395,9 @@ def _tracking_check(traj: JointTrajectory, tip_h: np.ndarray, path: np.ndarray, 
     u = np.clip(((p[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
     d = np.linalg.norm(p[:, None] - (a + u[..., None] * ab), axis=-1).min(axis=1)
     k = int(np.argmax(d))
-    return _check("path_tracking", float(d[k]), tol, "m", "max", int(rows[k]),
-                  "sampled tool tip to the commanded Cartesian path")
+    return make_check(
+        "path_tracking", float(d[k]), tol, "m", "max", int(rows[k]), "sampled tool tip to the commanded Cartesian path"
+    )
 
 
 _PLANNERS: dict[tuple[int, str], StrokePlanner] = {}

@@ -43,11 +43,11 @@ Rules (defaults in `SafetyConfig`, all distances in the head frame):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from hairbot.errors import ConfigError, SafetyViolation
+from hairbot.errors import ConfigError
 from hairbot.head import EYE_CENTERS, EYE_RADIUS, HeadModel, HeadRegion, default_head, head_regions
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.geometry import (  # noqa: F401  (arm_geometry, head_distance: re-exported)
@@ -60,7 +60,9 @@ from hairbot.robot.geometry import (  # noqa: F401  (arm_geometry, head_distance
     sqdist,
 )
 from hairbot.robot.model import RobotModel
+from hairbot.robot.safety_report import CheckResult, SafetyReport, make_check  # noqa: F401  (re-exported)
 from hairbot.stroke import TOOL_RADIUS_M
+
 
 @dataclass(kw_only=True)
 class SafetyConfig:
@@ -109,9 +111,17 @@ class SafetyConfig:
     """The same for the tool's shapes (the comb shaft may pass close to the scalp)."""
 
     def validate(self) -> None:
-        nonneg = ("joint_limit_margin_rad", "min_table_clearance_m", "eye_margin_m", "face_margin_m",
-                  "tip_penetration_allowance_m", "shaft_check_from_tip_m", "min_link_head_clearance_m",
-                  "min_self_clearance_m", "near_head_distance_m")
+        nonneg = (
+            "joint_limit_margin_rad",
+            "min_table_clearance_m",
+            "eye_margin_m",
+            "face_margin_m",
+            "tip_penetration_allowance_m",
+            "shaft_check_from_tip_m",
+            "min_link_head_clearance_m",
+            "min_self_clearance_m",
+            "near_head_distance_m",
+        )
         for name in nonneg:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -126,83 +136,14 @@ class SafetyConfig:
                 raise ConfigError(f"SafetyConfig.{name}: expected a finite number > 0, got {value!r}")
         lo, hi = np.asarray(self.workspace_min_head, float), np.asarray(self.workspace_max_head, float)
         if lo.shape != (3,) or hi.shape != (3,) or not (lo < hi).all():
-            raise ConfigError(f"SafetyConfig.workspace_min_head/max_head: expected 3 numbers each with min < max, "
-                              f"got {self.workspace_min_head} / {self.workspace_max_head}")
+            raise ConfigError(
+                f"SafetyConfig.workspace_min_head/max_head: expected 3 numbers each with min < max, "
+                f"got {self.workspace_min_head} / {self.workspace_max_head}"
+            )
         for name in ("point_spacing_m", "tool_point_spacing_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.001 <= value <= 0.05):
                 raise ConfigError(f"SafetyConfig.{name}: expected in [0.001, 0.05] m, got {value!r}")
-
-
-@dataclass(frozen=True)
-class CheckResult:
-    """One rule's outcome. bound 'max': passes when value <= limit; 'min': when value >= limit."""
-
-    rule: str
-    passed: bool
-    value: float | None
-    limit: float
-    unit: str
-    bound: str  # "max" | "min"
-    sample: int | None = None
-    detail: str = ""
-    skipped: bool = False
-
-    def to_json(self) -> dict:
-        return {
-            "rule": self.rule, "passed": self.passed, "skipped": self.skipped,
-            "value": None if self.value is None else float(self.value), "limit": float(self.limit),
-            "bound": self.bound, "unit": self.unit, "sample": self.sample, "detail": self.detail,
-        }
-
-    def line(self) -> str:
-        status = "skip" if self.skipped else ("PASS" if self.passed else "FAIL")
-        if self.value is None:
-            return f"{status}  {self.rule:<24} {self.detail}"
-        op = "<=" if self.bound == "max" else ">="
-        where = f" @ sample {self.sample}" if self.sample is not None else ""
-        extra = f"  ({self.detail})" if self.detail else ""
-        return f"{status}  {self.rule:<24} {self.value:10.4g} {op} {self.limit:<8.4g} {self.unit}{where}{extra}"
-
-
-def _check(rule: str, value: float, limit: float, unit: str, bound: str, sample: int | None = None,
-           detail: str = "") -> CheckResult:
-    passed = bool(value <= limit) if bound == "max" else bool(value >= limit)
-    return CheckResult(rule=rule, passed=passed, value=float(value), limit=float(limit), unit=unit, bound=bound,
-                       sample=None if sample is None else int(sample), detail=detail)
-
-
-@dataclass
-class SafetyReport:
-    """All rule outcomes for one trajectory."""
-
-    checks: list[CheckResult] = field(default_factory=list)
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
-
-    @property
-    def failures(self) -> list[CheckResult]:
-        return [c for c in self.checks if not c.passed]
-
-    def get(self, rule: str) -> CheckResult:
-        for c in self.checks:
-            if c.rule == rule:
-                return c
-        raise KeyError(f"no check named {rule!r}; have {[c.rule for c in self.checks]}")
-
-    def raise_if_failed(self) -> None:
-        for c in self.checks:
-            if not c.passed:
-                raise SafetyViolation(c.rule, -1 if c.sample is None else c.sample,
-                                      math.nan if c.value is None else c.value, c.limit, f" {c.unit}".rstrip())
-
-    def to_json(self) -> list[dict]:
-        return [c.to_json() for c in self.checks]
-
-    def lines(self) -> list[str]:
-        return [c.line() for c in self.checks]
 
 
 def _argmin2(a: np.ndarray) -> tuple[int, int]:
@@ -218,8 +159,16 @@ def _argmax2(a: np.ndarray) -> tuple[int, int]:
 def check_hair_force(force_n: np.ndarray | None, config: SafetyConfig) -> CheckResult:
     """The hair reaction force rule. force_n: [T] magnitudes or [T, 3] vectors, N; None -> skipped."""
     if force_n is None:
-        return CheckResult(rule="hair_force", passed=True, value=None, limit=config.max_hair_force_n, unit="N",
-                           bound="max", detail="no force data given", skipped=True)
+        return CheckResult(
+            rule="hair_force",
+            passed=True,
+            value=None,
+            limit=config.max_hair_force_n,
+            unit="N",
+            bound="max",
+            detail="no force data given",
+            skipped=True,
+        )
     f = np.asarray(force_n, dtype=np.float64)
     if f.ndim == 2 and f.shape[1] == 3:
         f = np.linalg.norm(f, axis=1)
@@ -227,10 +176,18 @@ def check_hair_force(force_n: np.ndarray | None, config: SafetyConfig) -> CheckR
         raise ConfigError(f"check_hair_force: expected forces of shape [T] or [T, 3], got {np.shape(force_n)}")
     if not np.isfinite(f).all():
         k = int(np.argmax(~np.isfinite(f)))
-        return CheckResult(rule="hair_force", passed=False, value=math.inf, limit=config.max_hair_force_n,
-                           unit="N", bound="max", sample=k, detail="non-finite force sample")
+        return CheckResult(
+            rule="hair_force",
+            passed=False,
+            value=math.inf,
+            limit=config.max_hair_force_n,
+            unit="N",
+            bound="max",
+            sample=k,
+            detail="non-finite force sample",
+        )
     k = int(np.argmax(f))
-    return _check("hair_force", f[k], config.max_hair_force_n, "N", "max", k)
+    return make_check("hair_force", f[k], config.max_hair_force_n, "N", "max", k)
 
 
 def check_trajectory(
@@ -260,8 +217,17 @@ def check_trajectory(
     lo, hi = uf850.JOINT_LOWER + config.joint_limit_margin_rad, uf850.JOINT_UPPER - config.joint_limit_margin_rad
     margin = np.minimum(q - lo, hi - q)  # [T, 6]
     k, j = _argmin2(margin)
-    checks.append(_check("joint_position", margin[k, j], 0.0, "rad", "min", k,
-                         f"{uf850.JOINT_NAMES[j]} margin to its limit (incl. {config.joint_limit_margin_rad} rad)"))
+    checks.append(
+        make_check(
+            "joint_position",
+            margin[k, j],
+            0.0,
+            "rad",
+            "min",
+            k,
+            f"{uf850.JOINT_NAMES[j]} margin to its limit (incl. {config.joint_limit_margin_rad} rad)",
+        )
+    )
     for rule, order, limit in (
         ("joint_velocity", 1, uf850.MAX_JOINT_VELOCITY * config.max_joint_velocity_fraction),
         ("joint_acceleration", 2, uf850.MAX_JOINT_ACCELERATION * config.max_joint_acceleration_fraction),
@@ -272,11 +238,23 @@ def check_trajectory(
         k, j = _argmax2(ratio)
         # 1e-6 relative slack for round-off: the finite differences of an exact limit-riding profile.
         unit = ("rad/s", "rad/s^2", "rad/s^3")[order - 1]
-        checks.append(_check(rule, abs(deriv[k, j]), limit[j] * (1 + 1e-6), unit, "max", k,
-                             f"{uf850.JOINT_NAMES[j]}, finite difference"))
+        checks.append(
+            make_check(
+                rule,
+                abs(deriv[k, j]),
+                limit[j] * (1 + 1e-6),
+                unit,
+                "max",
+                k,
+                f"{uf850.JOINT_NAMES[j]}, finite difference",
+            )
+        )
     rest = max(np.abs(qd[0]).max(), np.abs(qd[-1]).max(), np.abs(qdd[0]).max(), np.abs(qdd[-1]).max())
-    checks.append(_check("rest_at_ends", rest, 1e-9, "rad/s | rad/s^2", "max", None,
-                         "|qd| and |qdd| at the first and last samples"))
+    checks.append(
+        make_check(
+            "rest_at_ends", rest, 1e-9, "rad/s | rad/s^2", "max", None, "|qd| and |qdd| at the first and last samples"
+        )
+    )
 
     # Geometry.
     geo = arm_geometry(robot, q, (config.point_spacing_m, config.tool_point_spacing_m))
@@ -284,7 +262,7 @@ def check_trajectory(
     lo_ws, hi_ws = np.asarray(config.workspace_min_head), np.asarray(config.workspace_max_head)
     outside = np.maximum(np.maximum(lo_ws - geo.tip, geo.tip - hi_ws), 0.0).max(axis=1)
     k = int(np.argmax(outside))
-    checks.append(_check("workspace", outside[k], 0.0, "m", "max", k, "tool tip distance outside the box"))
+    checks.append(make_check("workspace", outside[k], 0.0, "m", "max", k, "tool tip distance outside the box"))
 
     T_wh = robot.T_world_head
     z_world = geo.points @ T_wh[2, :3] + T_wh[2, 3]  # [T, P]
@@ -292,30 +270,66 @@ def check_trajectory(
     movable = geo.link >= 2
     clearance = z_world[:, movable] - geo.radius[movable] - table_top
     k, p = _argmin2(clearance)
-    checks.append(_check("table_clearance", clearance[k, p], config.min_table_clearance_m, "m", "min", k,
-                         names[geo.shape[movable][p]]))
+    checks.append(
+        make_check(
+            "table_clearance",
+            clearance[k, p],
+            config.min_table_clearance_m,
+            "m",
+            "min",
+            k,
+            names[geo.shape[movable][p]],
+        )
+    )
 
     all_pts = np.concatenate([geo.points, geo.tip[:, None]], axis=1)  # [T, P+1, 3]
     all_r = np.concatenate([geo.radius, [TOOL_RADIUS_M]])
     all_names = [names[s] for s in geo.shape] + ["tool_tip"]
     eye_d = np.sqrt(np.minimum(*(sqdist(all_pts, c) for c in EYE_CENTERS))) - all_r
     k, p = _argmin2(eye_d)
-    checks.append(_check("eye_keepout", eye_d[k, p], EYE_RADIUS + config.eye_margin_m, "m", "min", k,
-                         f"{all_names[p]} to the nearest eye centre"))
+    checks.append(
+        make_check(
+            "eye_keepout",
+            eye_d[k, p],
+            EYE_RADIUS + config.eye_margin_m,
+            "m",
+            "min",
+            k,
+            f"{all_names[p]} to the nearest eye centre",
+        )
+    )
 
     dist = head_distance(head, all_pts) - all_r  # [T, P+1] surface clearance
     checks.append(_face_check(head, all_pts, dist, all_r, all_names, config))
 
     tip_sdf = dist[:, -1] + TOOL_RADIUS_M
     k = int(np.argmin(tip_sdf))
-    checks.append(_check("tool_tip_in_head", tip_sdf[k], -config.tip_penetration_allowance_m, "m", "min", k,
-                         "signed distance of the tip centre to the head surface"))
+    checks.append(
+        make_check(
+            "tool_tip_in_head",
+            tip_sdf[k],
+            -config.tip_penetration_allowance_m,
+            "m",
+            "min",
+            k,
+            "signed distance of the tip centre to the head surface",
+        )
+    )
 
     shaft = np.isfinite(geo.dist_from_tip) & (geo.dist_from_tip >= config.shaft_check_from_tip_m)
     shaft_d = dist[:, :-1][:, shaft]
     k, p = _argmin2(shaft_d)
-    checks.append(_check("tool_shaft_clearance", shaft_d[k, p], 0.0, "m", "min", k,
-                         f"comb shaft {geo.dist_from_tip[shaft][p] * 100:.0f} cm from the tip"))
+    checks.append(
+        make_check(
+            "tool_shaft_clearance",
+            shaft_d[k, p],
+            0.0,
+            "m",
+            "min",
+            k,
+            f"comb shaft {geo.dist_from_tip[shaft][p] * 100:.0f} cm from the tip",
+        )
+    )
 
     tool_ids = {i for i, n in enumerate(names) if n in TOOL_SHAPES}
     is_tool = np.array([s in tool_ids for s in geo.shape])
@@ -326,8 +340,9 @@ def check_trajectory(
     link_d = np.concatenate([link_d, dist[:, :-1][:, non_shaft_tool]], axis=1)
     others += [names[s] for s in geo.shape[non_shaft_tool]]
     k, p = _argmin2(link_d)
-    checks.append(_check("link_head_clearance", link_d[k, p], config.min_link_head_clearance_m, "m", "min", k,
-                         others[p]))
+    checks.append(
+        make_check("link_head_clearance", link_d[k, p], config.min_link_head_clearance_m, "m", "min", k, others[p])
+    )
 
     # Tool speed: every tool point (shaft samples, adapter, camera, tip).
     tool_cols = np.concatenate([np.flatnonzero(is_tool), [all_pts.shape[1] - 1]])
@@ -337,10 +352,19 @@ def check_trajectory(
     near_speed = np.where(near, speed, 0.0)
     k, p = _argmax2(near_speed)
     tool_names = [all_names[c] for c in tool_cols]
-    checks.append(_check("tool_speed_near_head", near_speed[k, p], config.max_tool_speed_near_head_m_s, "m/s",
-                         "max", k, f"{tool_names[p]} within {config.near_head_distance_m * 100:.0f} cm of the head"))
+    checks.append(
+        make_check(
+            "tool_speed_near_head",
+            near_speed[k, p],
+            config.max_tool_speed_near_head_m_s,
+            "m/s",
+            "max",
+            k,
+            f"{tool_names[p]} within {config.near_head_distance_m * 100:.0f} cm of the head",
+        )
+    )
     k, p = _argmax2(speed)
-    checks.append(_check("tool_speed", speed[k, p], config.max_tool_speed_m_s, "m/s", "max", k, tool_names[p]))
+    checks.append(make_check("tool_speed", speed[k, p], config.max_tool_speed_m_s, "m/s", "max", k, tool_names[p]))
 
     checks.append(_self_clearance(robot, q, config))
     checks.append(check_hair_force(hair_force_n, config))
@@ -351,8 +375,16 @@ def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> C
     """Smallest capsule-capsule distance (minus both radii) between the link groups of SELF_PAIRS."""
     links, l0, l1, pi, pj, radii, half = self_pairs(robot)
     if len(pi) == 0:
-        return CheckResult(rule="self_clearance", passed=True, value=None, limit=config.min_self_clearance_m,
-                           unit="m", bound="min", detail="no shape pairs", skipped=True)
+        return CheckResult(
+            rule="self_clearance",
+            passed=True,
+            value=None,
+            limit=config.min_self_clearance_m,
+            unit="m",
+            bound="min",
+            detail="no shape pairs",
+            skipped=True,
+        )
     T_links = np.concatenate([np.broadcast_to(np.eye(4), (len(q), 1, 4, 4)), uf850.dh_link_poses(q)], axis=1)
     T = T_links[:, links]  # [T, S, 4, 4]
     R, t = T[..., :3, :3], T[..., :3, 3]
@@ -367,12 +399,20 @@ def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> C
     k, p = _argmin2(d)
     names = robot.collision_shapes
     exact = "" if close[k, p] else " (lower bound: all pairs farther than 6 cm)"
-    return _check("self_clearance", d[k, p], config.min_self_clearance_m, "m", "min", k,
-                  f"{names[pi[p]].name} - {names[pj[p]].name}{exact}")
+    return make_check(
+        "self_clearance",
+        d[k, p],
+        config.min_self_clearance_m,
+        "m",
+        "min",
+        k,
+        f"{names[pi[p]].name} - {names[pj[p]].name}{exact}",
+    )
 
 
-def _face_check(head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.ndarray, names: list[str],
-                config: SafetyConfig) -> CheckResult:
+def _face_check(
+    head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.ndarray, names: list[str], config: SafetyConfig
+) -> CheckResult:
     """Smallest clearance to the face among points whose nearest head surface point is on the face (or an eye).
     Only points within a band of face_margin + 1 cm of the head, in front of the ears and below the highest
     hairline (the face's bounding region, enlarged by the band), are projected onto the surface; if none is on
@@ -392,9 +432,16 @@ def _face_check(head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.n
             i = int(np.argmin(np.where(face, dist[k_idx, p_idx], np.inf)))
             worst, where, who = float(dist[k_idx[i], p_idx[i]]), int(k_idx[i]), names[p_idx[i]]
     if where is None:
-        return _check("face_keepout", worst, config.face_margin_m, "m", "min", None,
-                      f"no point within {band * 100:.0f} cm of the face (lower bound)")
-    return _check("face_keepout", worst, config.face_margin_m, "m", "min", where, f"{who} to the face surface")
+        return make_check(
+            "face_keepout",
+            worst,
+            config.face_margin_m,
+            "m",
+            "min",
+            None,
+            f"no point within {band * 100:.0f} cm of the face (lower bound)",
+        )
+    return make_check("face_keepout", worst, config.face_margin_m, "m", "min", where, f"{who} to the face surface")
 
 
 FACE_TOP_Z = 0.065

@@ -91,13 +91,23 @@ class JointLimits:
         """The arm's limits with velocity and acceleration scaled by `scale`, jerk by `jerk_scale` (default:
         `scale`)."""
         jerk_scale = scale if jerk_scale is None else jerk_scale
-        return cls(lower=uf850.JOINT_LOWER.copy(), upper=uf850.JOINT_UPPER.copy(), velocity=uf850.MAX_JOINT_VELOCITY * scale,
-                   acceleration=uf850.MAX_JOINT_ACCELERATION * scale, jerk=uf850.MAX_JOINT_JERK * jerk_scale)
+        return cls(
+            lower=uf850.JOINT_LOWER.copy(),
+            upper=uf850.JOINT_UPPER.copy(),
+            velocity=uf850.MAX_JOINT_VELOCITY * scale,
+            acceleration=uf850.MAX_JOINT_ACCELERATION * scale,
+            jerk=uf850.MAX_JOINT_JERK * jerk_scale,
+        )
 
     def slowed(self, factor: float) -> "JointLimits":
         """Limits for the same paths run `factor` times slower (velocity / f, acceleration / f^2, jerk / f^3)."""
-        return JointLimits(lower=self.lower, upper=self.upper, velocity=self.velocity / factor,
-                           acceleration=self.acceleration / factor**2, jerk=self.jerk / factor**3)
+        return JointLimits(
+            lower=self.lower,
+            upper=self.upper,
+            velocity=self.velocity / factor,
+            acceleration=self.acceleration / factor**2,
+            jerk=self.jerk / factor**3,
+        )
 
 
 @dataclass(frozen=True)
@@ -168,8 +178,10 @@ def move_at_rest(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, dt: float)
         setattr(inp, name, [0.0] * uf850.NUM_JOINTS)
     result = otg.calculate(inp, traj)
     if result != ruckig.Result.Working:
-        raise TimingError(f"Ruckig failed on the rest-to-rest move from {np.round(q0, 4).tolist()} to "
-                          f"{np.round(q1, 4).tolist()}: {result}")
+        raise TimingError(
+            f"Ruckig failed on the rest-to-rest move from {np.round(q0, 4).tolist()} to "
+            f"{np.round(q1, 4).tolist()}: {result}"
+        )
     return _sample(traj, dt, include_end=True)
 
 
@@ -186,17 +198,25 @@ def ruckig_through_states(
     index = np.zeros(len(q), dtype=np.int64)
     for i in range(len(q) - 1):
         inp.current_position, inp.current_velocity, inp.current_acceleration = (
-            q[i].tolist(), qd[i].tolist(), qdd[i].tolist())
+            q[i].tolist(),
+            qd[i].tolist(),
+            qdd[i].tolist(),
+        )
         inp.target_position, inp.target_velocity, inp.target_acceleration = (
-            q[i + 1].tolist(), qd[i + 1].tolist(), qdd[i + 1].tolist())
+            q[i + 1].tolist(),
+            qd[i + 1].tolist(),
+            qdd[i + 1].tolist(),
+        )
         inp.minimum_duration = float(steps[i] * dt)
         try:
             result = otg.calculate(inp, traj)
         except ruckig.RuckigError as exc:  # raised for states that must break a limit
             raise TimingError(f"Ruckig rejected the states of segment {i}: {str(exc).strip()}") from None
         if result != ruckig.Result.Working:
-            raise TimingError(f"Ruckig failed on segment {i} (q {np.round(q[i], 4).tolist()} -> "
-                              f"{np.round(q[i + 1], 4).tolist()}): {result}")
+            raise TimingError(
+                f"Ruckig failed on segment {i} (q {np.round(q[i], 4).tolist()} -> "
+                f"{np.round(q[i + 1], 4).tolist()}): {result}"
+            )
         p, v, a = _sample(traj, dt, include_end=False)
         parts_p.append(p)
         parts_v.append(v)
@@ -275,9 +295,14 @@ def time_path(
             v = d1 * sd[:, None]
             a = d2 * sd[:, None] ** 2 + d1 * sdd[:, None]
         jerk = np.diff(a, axis=0) / dt
-        r_joint = max(float(np.max(np.abs(v) / limits.velocity)),
-                      math.sqrt(float(np.max(np.abs(a) / limits.acceleration))),
-                      float(np.cbrt(np.max(np.abs(jerk) / limits.jerk)))) / headroom
+        r_joint = (
+            max(
+                float(np.max(np.abs(v) / limits.velocity)),
+                math.sqrt(float(np.max(np.abs(a) / limits.acceleration))),
+                float(np.cbrt(np.max(np.abs(jerk) / limits.jerk))),
+            )
+            / headroom
+        )
         if speed_ratio is None:
             r_speed = 0.0
         elif r_speed0 is None:
@@ -297,8 +322,12 @@ def time_path(
     n = len(s) - 1
     idx = np.unique(np.concatenate([np.arange(0, n, stride), [n]]))
     out_q, out_qd, out_qdd, _ = ruckig_through_states(qq[idx], v[idx], a[idx], np.diff(idx), limits, dt)
-    return (out_q, out_qd, out_qdd, {"speed": speed / stretch, "ramp_s": ramp_s * stretch, "stretch": stretch,
-                   "limited_by": limited_by})
+    return (
+        out_q,
+        out_qd,
+        out_qdd,
+        {"speed": speed / stretch, "ramp_s": ramp_s * stretch, "stretch": stretch, "limited_by": limited_by},
+    )
 
 
 def verify_limits(
@@ -316,17 +345,23 @@ def verify_limits(
             k, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
             raise TimingError(f"sample {k}: {uf850.JOINT_NAMES[j]} {what} by {excess[k, j]:.3g} rad")
     jerk = np.diff(qdd, axis=0) / dt
-    for what, value, limit in (("velocity", qd, limits.velocity), ("acceleration", qdd, limits.acceleration),
-                               ("jerk", jerk, limits.jerk)):
+    for what, value, limit in (
+        ("velocity", qd, limits.velocity),
+        ("acceleration", qdd, limits.acceleration),
+        ("jerk", jerk, limits.jerk),
+    ):
         ratio = np.abs(value) / limit
         if (ratio > 1.0 + rtol).any():
             k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-            raise TimingError(f"sample {k}: {uf850.JOINT_NAMES[j]} {what} {value[k, j]:.4g} exceeds the limit "
-                              f"{limit[j]:.4g}")
+            raise TimingError(
+                f"sample {k}: {uf850.JOINT_NAMES[j]} {what} {value[k, j]:.4g} exceeds the limit {limit[j]:.4g}"
+            )
     for where, k in (("start", 0), ("end", -1)):
         if np.abs(qd[k]).max() > 1e-9 or np.abs(qdd[k]).max() > 1e-9:
-            raise TimingError(f"the trajectory does not {where} at rest: |qd| {np.abs(qd[k]).max():.3g}, "
-                              f"|qdd| {np.abs(qdd[k]).max():.3g}")
+            raise TimingError(
+                f"the trajectory does not {where} at rest: |qd| {np.abs(qd[k]).max():.3g}, "
+                f"|qdd| {np.abs(qdd[k]).max():.3g}"
+            )
 
 
 def concatenate(parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], rate_hz: float) -> JointTrajectory:
@@ -349,5 +384,11 @@ def concatenate(parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], rat
             segments.append(Segment(label=label, start=start, stop=stop))
         start = stop
     q = np.concatenate(qs)
-    return JointTrajectory(t=np.arange(len(q)) / rate_hz, q=q, qd=np.concatenate(vs), qdd=np.concatenate(accs),
-                           rate_hz=rate_hz, segments=segments)
+    return JointTrajectory(
+        t=np.arange(len(q)) / rate_hz,
+        q=q,
+        qd=np.concatenate(vs),
+        qdd=np.concatenate(accs),
+        rate_hz=rate_hz,
+        segments=segments,
+    )

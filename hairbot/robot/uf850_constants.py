@@ -87,11 +87,13 @@ FLANGE_LINK = "link6"
 
 # ---------------------------------------------------------------------------------------------------------
 # Limits.
-JOINT_LOWER = np.array([-2 * math.pi, -2.303834612632515, -4.223696789826278, -2 * math.pi, -2.1642082724729685,
-                        -2 * math.pi])
+JOINT_LOWER = np.array(
+    [-2 * math.pi, -2.303834612632515, -4.223696789826278, -2 * math.pi, -2.1642082724729685, -2 * math.pi]
+)
 """Joint lower limits, rad: -360, -132, -242, -360, -124, -360 deg. [SDK] XCONF JOINT_LIMITS XARM6_X12 (= [ROS])"""
-JOINT_UPPER = np.array([2 * math.pi, 2.303834612632515, 0.061086523819801536, 2 * math.pi, 2.1642082724729685,
-                        2 * math.pi])
+JOINT_UPPER = np.array(
+    [2 * math.pi, 2.303834612632515, 0.061086523819801536, 2 * math.pi, 2.1642082724729685, 2 * math.pi]
+)
 """Joint upper limits, rad: 360, 132, 3.5, 360, 124, 360 deg. [SDK] XCONF JOINT_LIMITS XARM6_X12 (= [ROS])"""
 MAX_JOINT_VELOCITY = np.full(6, math.radians(180.0))
 """Max joint speed, rad/s: 180 deg/s on every joint. [SPEC]; the URDF's velocity="3.14" rounds it. [ROS]"""

@@ -14,9 +14,9 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
+from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
-from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.scene.hair_scene import ARM_JOINTS, scene_hair_config
 from hairbot.sim.config import SimConfig
 from hairbot.sim.solver import HairSolver
@@ -67,8 +67,10 @@ class BatchedHairScene:
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.arm_qpos_adr = np.array([self.mj_model.joint(j).qposadr[0] for j in ARM_JOINTS])
         if self.mj_model.nu != len(ARM_JOINTS):  # step() writes the arm targets as the whole control vector
-            raise ConfigError(f"the combing scene must have the arm's {len(ARM_JOINTS)} position actuators only, "
-                              f"found {self.mj_model.nu}")
+            raise ConfigError(
+                f"the combing scene must have the arm's {len(ARM_JOINTS)} position actuators only, "
+                f"found {self.mj_model.nu}"
+            )
         self._tip_site = self.mj_model.site(TOOL_TIP_SITE).id
         head = self.mj_model.body(HEAD_BODY).id
         T_world_head = np.eye(4)
@@ -81,8 +83,11 @@ class BatchedHairScene:
         self.dt = float(self.mj_model.opt.timestep)
         self.hair_config = scene_hair_config(sim_config or SimConfig.preset("cpu-small"), self.dt)
         self.solver = HairSolver(
-            np.stack([h.positions for h in hairs]), self.hair_config, twist_gap=[h.twist_gap for h in hairs],
-            device=str(self.device), T_world_head=np.broadcast_to(T_world_head, (worlds, 4, 4)),
+            np.stack([h.positions for h in hairs]),
+            self.hair_config,
+            twist_gap=[h.twist_gap for h in hairs],
+            device=str(self.device),
+            T_world_head=np.broadcast_to(T_world_head, (worlds, 4, 4)),
         )
         self._tip = wp.zeros(worlds, dtype=wp.vec3, device=self.device)
         self._axis = wp.zeros(worlds, dtype=wp.vec3, device=self.device)
@@ -90,8 +95,12 @@ class BatchedHairScene:
         self.solver.set_tool(tip, axis, active=True, teleport=True)
 
     def _read_comb(self) -> None:
-        wp.launch(comb_pose_from_sites, dim=self.worlds, device=self.device,
-                  inputs=[self.data.site_xpos, self.data.site_xmat, self._tip_site, self._tip, self._axis])
+        wp.launch(
+            comb_pose_from_sites,
+            dim=self.worlds,
+            device=self.device,
+            inputs=[self.data.site_xpos, self.data.site_xmat, self._tip_site, self._tip, self._axis],
+        )
 
     def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Comb tips and axes of all worlds, world frame: ([B, 3], [B, 3])."""

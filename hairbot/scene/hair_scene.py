@@ -15,9 +15,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.errors import ConfigError
 from hairbot.hair.strands import Strands
-from hairbot.assets import HEAD_BODY, TOOL_TIP_SITE, combing_scene_path
 from hairbot.sim.config import SimConfig
 from hairbot.sim.solver import HairSolver
 
@@ -60,7 +60,10 @@ class HairScene:
         self.hair = hair
         self.hair_config = scene_hair_config(sim_config or SimConfig.preset("cpu-small"), self.model.opt.timestep)
         self.solver = HairSolver(
-            hair.positions, self.hair_config, twist_gap=hair.twist_gap, device=device,
+            hair.positions,
+            self.hair_config,
+            twist_gap=hair.twist_gap,
+            device=device,
             T_world_head=self.T_world_head(),
         )
         self._sync_tool(teleport=True)

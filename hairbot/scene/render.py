@@ -58,7 +58,8 @@ class SceneRenderer:
                 if scn.ngeom >= scn.maxgeom:
                     return
                 geom = scn.geoms[scn.ngeom]
-                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                                    HAIR_RGBA)
+                mujoco.mjv_initGeom(
+                    geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), HAIR_RGBA
+                )
                 mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, HAIR_WIDTH_M, x[s, a], x[s, b])
                 scn.ngeom += 1

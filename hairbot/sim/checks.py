@@ -22,8 +22,15 @@ def head_penetration(head: HeadModel, positions: np.ndarray, pinned: int = 2) ->
     return float(max(0.0, -head.sdf(near).min())) if len(near) else 0.0
 
 
-def tool_penetration(positions: np.ndarray, tip: np.ndarray, axis: np.ndarray, length: float, radius: float,
-                     pinned: int = 2, passes_over: np.ndarray | None = None) -> float:
+def tool_penetration(
+    positions: np.ndarray,
+    tip: np.ndarray,
+    axis: np.ndarray,
+    length: float,
+    radius: float,
+    pinned: int = 2,
+    passes_over: np.ndarray | None = None,
+) -> float:
     """Deepest vertex inside the comb capsule (tip, unit axis, length, radius), m (0 if none), skipping the
     `pinned` scalp vertices: the solver cannot move them, so a comb tip pressed onto the scalp reaches them
     (what the comb may do to the scalp is the safety layer's force limit, not a solver property); and the

@@ -9,10 +9,11 @@ values here are ours and documented per field.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
-from hairbot.errors import ConfigError
+from hairbot.errors import ConfigError, require
 from hairbot.stroke import TOOL_LENGTH_M, TOOL_RADIUS_M
 
 GravityMode = Literal["scheduled", "always", "off"]
@@ -119,9 +120,8 @@ class SimConfig:
 
     def validate(self) -> "SimConfig":
         """Check every field's range; raises ConfigError naming the field, what it expects and what it got."""
-        def need(ok: bool, field: str, expected: str) -> None:
-            if not ok:
-                raise ConfigError(f"SimConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
+
+        need = functools.partial(require, self)
 
         need(self.dt > 0, "dt", "> 0")
         need(self.substeps >= 1, "substeps", ">= 1")
@@ -186,9 +186,7 @@ def paper() -> SimConfig:
 def cpu_small() -> SimConfig:
     """Paper physics with fewer iterations and a smaller particle, sized for `PRESET_SIZES["cpu-small"]` hair on
     a CPU."""
-    return SimConfig(
-        stretch_iterations=8, bending_iterations=4, twist_iterations=4, particle_radius=0.002
-    ).validate()
+    return SimConfig(stretch_iterations=8, bending_iterations=4, twist_iterations=4, particle_radius=0.002).validate()
 
 
 PRESETS = {"paper": paper, "cpu-small": cpu_small}

@@ -63,8 +63,7 @@ CUDA_FULL_CELLS_FROM = 400_000
 """Contact particles (all worlds) from which full-width cells pay on CUDA whatever the density (`cells_per_reach`)."""
 
 
-def cells_per_reach(rest_positions: np.ndarray, radius: float, contact_particles: int = 0,
-                    cuda: bool = False) -> int:
+def cells_per_reach(rest_positions: np.ndarray, radius: float, contact_particles: int = 0, cuda: bool = False) -> int:
     """Grid cells per contact distance for a hairstyle: 2 in dense hair, 1 in sparse hair and in large batches
     on CUDA.
 

@@ -30,7 +30,22 @@ from hairbot.sim.contact_layout import (
     strided_members,
 )
 from hairbot.sim.kernels.colliders import SLACK_ROUNDING
-from hairbot.sim.kernels.geometry import EPS, is_finite3
+from hairbot.sim.kernels.geometry import EPS
+from hairbot.sim.sorted_particles import (
+    FAR_AWAY,
+    MAX_CONTACT_STRANDS,
+    MOVING_M,
+    SortedParticles,
+    cell_keys,
+    cell_of,
+    cell_slot,
+    gather_sorted,
+    list_queries,
+    load_tagged,
+    on_strand,
+    position,
+    queries,
+)
 
 __all__ = [  # the layout helpers are re-exported: `contacts.contact_strides` and the like
     "CUDA_FULL_CELLS_FROM",
@@ -50,176 +65,20 @@ __all__ = [  # the layout helpers are re-exported: `contacts.contact_strides` an
     "strided_members",
 ]
 
-MOVING_M = wp.constant(1.0e-6)
-"""A particle whose prediction left its substep start by more than this, m, counts as moving: only moving
-particles look for contact partners."""
-
-FAR_AWAY = wp.constant(wp.vec3(1.0e5, 1.0e5, 1.0e5))
-"""Where a non-finite particle is put in the sorted copies: no query can find it, and a NaN never indexes a
-cell (the divergence check reports it at its next cadence)."""
-
-
-@wp.func
-def finite_or_far_away(x: wp.vec3) -> wp.vec3:
-    if is_finite3(x):
-        return x
-    return FAR_AWAY
-
-
-@wp.struct
-class SortedParticles:
-    """The particles of all worlds in cell order, and each cell's range [start, end) in that order."""
-
-    order: wp.array(dtype=int)  # sorted slot -> particle
-    slot_of: wp.array(dtype=int)  # contact particle -> its sorted slot (other particles: unused)
-    queries: wp.array(dtype=int)  # the slots whose tag says they query (`queries(x)`), ascending; query_count[0]
-    query_count: wp.array(dtype=int)
-    x: wp.array(dtype=wp.vec4)  # position and, in w, its strand's code (`tagged_position`)
-    x_start: wp.array(dtype=wp.vec3)
-    inv_mass: wp.array(dtype=float)
-    start: wp.array(dtype=int)  # per cell slot
-    end: wp.array(dtype=int)
-    cell_width: float
-    cells_per_reach: int  # n: a cell is 2 r / n wide, a particle's partners lie in the (2 n + 1)^3 around it
-    dim: int  # slots per axis and world: cells dim apart share a slot (the grid wraps around)
-    particles_per_world: int
-
-
-MAX_CONTACT_STRANDS = 2**24 - 1
-"""Strands of all worlds whose codes float32 holds exactly (`strand_code`)."""
-
-
-@wp.func
-def strand_code(strand: int) -> float:
-    """A sorted particle's strand as its position's w holds it: the global strand + 1 (a particle has no contact
-    with its own strand). One 16-byte load then brings a candidate's position and strand: the pass's inner
-    loop reads little else."""
-    return float(strand + 1)
-
-
-@wp.func
-def tagged_position(x: wp.vec3, strand: int, moving: bool) -> wp.vec4:
-    """A sorted particle: its position, and its strand code, negated unless it queries (`queries`)."""
-    code = strand_code(strand)
-    if not moving:
-        code = -code
-    return wp.vec4(x[0], x[1], x[2], code)
-
-
-LOAD_TAGGED = """
-#if defined(__CUDA_ARCH__)
-struct alignas(16) tagged_t { float x, y, z, w; };
-const tagged_t q = reinterpret_cast<const tagged_t*>(a.data)[i];
-return wp::vec4(q.x, q.y, q.z, q.w);
-#else
-return a.data[i];
-#endif
-"""
-
-
-@wp.func_native(LOAD_TAGGED)
-def load_tagged(a: wp.array(dtype=wp.vec4), i: int) -> wp.vec4:
-    """a[i] of a contiguous array (`SortedParticles.x`), on CUDA as one 16-byte load: Warp reads a vec4 as four
-    4-byte loads (its alignment is a float's), and the contact pass's inner loop is mostly this read."""
-    ...
-
-
-@wp.func
-def position(q: wp.vec4) -> wp.vec3:
-    return wp.vec3(q[0], q[1], q[2])
-
-
-@wp.func
-def on_strand(q: wp.vec4, code: float) -> bool:
-    return wp.abs(q[3]) == code
-
-
-@wp.func
-def queries(q: wp.vec4) -> bool:
-    """Free and moving: it looks for partners (only pairs with a moving particle can newly approach)."""
-    return q[3] > 0.0
-
-
-@wp.func
-def cell_of(p: wp.vec3, cell_width: float) -> wp.vec3i:
-    return wp.vec3i(int(wp.floor(p[0] / cell_width)), int(wp.floor(p[1] / cell_width)),
-                    int(wp.floor(p[2] / cell_width)))
-
-
-@wp.func
-def cell_slot(cell: wp.vec3i, world: int, dim: int) -> int:
-    """Slot of a cell in its world's dim^3 block; dim is a power of two, so & wraps negative cells too."""
-    m = dim - 1
-    return ((world * dim + (cell[2] & m)) * dim + (cell[1] & m)) * dim + (cell[0] & m)
-
-
-@wp.kernel
-def cell_keys(
-    x: wp.array(dtype=wp.vec3),
-    members: wp.array(dtype=int),
-    cell_width: float,
-    dim: int,
-    particles_per_world: int,
-    keys: wp.array(dtype=int),
-    order: wp.array(dtype=int),
-):
-    q = wp.tid()
-    p = members[q]
-    keys[q] = cell_slot(cell_of(finite_or_far_away(x[p]), cell_width), p // particles_per_world, dim)
-    order[q] = p
-
-
-@wp.kernel
-def gather_sorted(
-    keys: wp.array(dtype=int),
-    x: wp.array(dtype=wp.vec3),
-    x_start: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    strides: wp.array(dtype=int),
-    count: int,
-    num_vertices: int,
-    out: SortedParticles,
-    delta: wp.array(dtype=wp.vec3),
-    hits: wp.array(dtype=float),
-    querying: wp.array(dtype=int),
-):
-    """Copy each contact particle into its sorted slot and mark where each occupied cell's run starts and
-    ends; clear the slot's correction sum and contact count for the pass; flag the slots that query. A
-    contact particle stands for the m vertices of its strand's stride: its inverse mass is its own over m."""
-    i = wp.tid()
-    delta[i] = wp.vec3(0.0, 0.0, 0.0)
-    hits[i] = 0.0
-    key = keys[i]
-    if i == 0 or keys[i - 1] != key:
-        out.start[key] = i
-    if i == count - 1 or keys[i + 1] != key:
-        out.end[key] = i + 1
-    p = out.order[i]
-    out.slot_of[p] = i
-    xp = finite_or_far_away(x[p])
-    moving = inv_mass[p] > 0.0 and wp.length(xp - x_start[p]) > MOVING_M
-    g = p // num_vertices
-    out.x[i] = tagged_position(xp, g, moving)
-    querying[i] = int(moving)
-    out.x_start[i] = x_start[p]
-    out.inv_mass[i] = inv_mass[p] / float(strides[g])
-
-
-@wp.kernel
-def list_queries(querying: wp.array(dtype=int), first: wp.array(dtype=int), count: int, out: SortedParticles):
-    """The querying slots in ascending order (first: the exclusive prefix sum of the flags), and their count."""
-    i = wp.tid()
-    if querying[i] != 0:
-        out.queries[first[i]] = i
-    if i == count - 1:
-        out.query_count[0] = first[i] + querying[i]
-
 
 class ContactGrid:
     """Sorted copies of the particles for the inter-strand contact pass, rebuilt every substep."""
 
-    def __init__(self, num_worlds: int, num_strands: int, num_vertices: int, radius: float,
-                 device: wp.context.Device, cells_per_reach: int = 1, strides: np.ndarray | None = None):
+    def __init__(
+        self,
+        num_worlds: int,
+        num_strands: int,
+        num_vertices: int,
+        radius: float,
+        device: wp.context.Device,
+        cells_per_reach: int = 1,
+        strides: np.ndarray | None = None,
+    ):
         """strides: per strand of all worlds, the stride of its contact particles (`contact_strides`); None:
         every particle takes part."""
         if cells_per_reach not in (1, 2, 3):
@@ -235,11 +94,15 @@ class ContactGrid:
         dim = slots_per_axis(max(1, self.count // num_worlds), cells_per_reach)
         slots = num_worlds * dim**3
         if slots >= 2**31:
-            raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
-                              f"int32 sort keys; run at most {(2**31 - 1) // dim**3} worlds per solver")
+            raise ConfigError(
+                f"inter-strand contacts: {num_worlds} worlds x {dim}^3 cell slots overflow the "
+                f"int32 sort keys; run at most {(2**31 - 1) // dim**3} worlds per solver"
+            )
         if num_worlds * num_strands > MAX_CONTACT_STRANDS:
-            raise ConfigError(f"inter-strand contacts: {num_worlds} worlds x {num_strands} strands exceed the "
-                              f"{MAX_CONTACT_STRANDS} strands a solver's contact pass can tell apart")
+            raise ConfigError(
+                f"inter-strand contacts: {num_worlds} worlds x {num_strands} strands exceed the "
+                f"{MAX_CONTACT_STRANDS} strands a solver's contact pass can tell apart"
+            )
         self.key_bits = max(1, (slots - 1).bit_length())
         self.members = wp.array(strided_members(strides, num_vertices), dtype=int, device=device)
         self.strides = wp.array(np.asarray(strides, dtype=np.int32), dtype=int, device=device)
@@ -271,14 +134,33 @@ class ContactGrid:
         query list's scan takes stream-ordered temporary memory: a captured step needs Warp's memory pool
         (on by default where the driver has one)."""
         s, n = self.sorted, self.count
-        wp.launch(cell_keys, n, device=self.device,
-                  inputs=[x, self.members, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order])
+        wp.launch(
+            cell_keys,
+            n,
+            device=self.device,
+            inputs=[x, self.members, s.cell_width, s.dim, s.particles_per_world, self.keys, s.order],
+        )
         wp.utils.radix_sort_pairs(self.keys, s.order, n, end_bit=self.key_bits)
         s.start.zero_()  # an empty cell reads [0, 0)
         s.end.zero_()
-        wp.launch(gather_sorted, n, device=self.device,
-                  inputs=[self.keys, x, x_start, inv_mass, self.strides, n, self.num_vertices, s, self.delta,
-                          self.hits, self.querying])
+        wp.launch(
+            gather_sorted,
+            n,
+            device=self.device,
+            inputs=[
+                self.keys,
+                x,
+                x_start,
+                inv_mass,
+                self.strides,
+                n,
+                self.num_vertices,
+                s,
+                self.delta,
+                self.hits,
+                self.querying,
+            ],
+        )
         wp.utils.array_scan(self.querying, self.query_first, inclusive=False)
         wp.launch(list_queries, n, device=self.device, inputs=[self.querying, self.query_first, n, s])
 
@@ -286,8 +168,12 @@ class ContactGrid:
         """The contact pass over the sorted particles (`build` first): corrections and counts into `delta`
         and `hits`; threads per querying particle (at most `rows`)."""
         # Launched over every slot (a CUDA graph fixes the size); threads past the query count return.
-        wp.launch(inter_strand_contacts, (threads, self.count), device=self.device,
-                  inputs=[self.sorted, self.delta, self.hits, radius, friction, threads])
+        wp.launch(
+            inter_strand_contacts,
+            (threads, self.count),
+            device=self.device,
+            inputs=[self.sorted, self.delta, self.hits, radius, friction, threads],
+        )
 
 
 # ---------------------------------------------------------------------------------------- contact pass
@@ -355,8 +241,15 @@ def row_runs(s: SortedParticles, q: Query, r: int, reach: float) -> wp.vec4i:
 
 
 @wp.func
-def pair_contact(s: SortedParticles, q: Query, k: int, reach2: float, friction: float, delta: wp.array(dtype=wp.vec3),
-                 hits: wp.array(dtype=float)) -> wp.vec4:
+def pair_contact(
+    s: SortedParticles,
+    q: Query,
+    k: int,
+    reach2: float,
+    friction: float,
+    delta: wp.array(dtype=wp.vec3),
+    hits: wp.array(dtype=float),
+) -> wp.vec4:
     """Contact of query q with sorted slot k: returns its own correction and 1 (zero: no contact); scatters the
     partner's share to a free partner (into its slot: the slots of a run lie side by side, so a query's
     scattered atomics hit a few cache lines). A pair of two moving particles is the one's with the larger
@@ -395,8 +288,16 @@ def pair_contact(s: SortedParticles, q: Query, k: int, reach2: float, friction: 
 
 
 @wp.func
-def contacts_in_run(s: SortedParticles, q: Query, lo: int, hi: int, reach2: float, friction: float,
-                    delta: wp.array(dtype=wp.vec3), hits: wp.array(dtype=float)) -> wp.vec4:
+def contacts_in_run(
+    s: SortedParticles,
+    q: Query,
+    lo: int,
+    hi: int,
+    reach2: float,
+    friction: float,
+    delta: wp.array(dtype=wp.vec3),
+    hits: wp.array(dtype=float),
+) -> wp.vec4:
     """Contacts of query q with the sorted slots lo..hi-1 (`pair_contact`): its own summed correction and
     contact count."""
     acc = wp.vec4(0.0)
@@ -424,8 +325,9 @@ def inter_strand_contacts(
     start closer than two radii (dense styles) are not blown apart, but no pair can interpenetrate further.
     Only pairs with a moving particle can newly approach, so only moving particles look for partners (most
     of the hair rests during a stroke); a moving particle writes its own share and scatters the other share
-    to its partner (a pair of two moving particles is taken once, by the later slot). Corrections and contacts are summed per sorted
-    slot (`ContactGrid.delta`, `.hits`) and averaged per particle (Jacobi, `apply_contact_deltas`).
+    to its partner (a pair of two moving particles is taken once, by the later slot). Corrections and contacts
+    are summed per sorted slot (`ContactGrid.delta`, `.hits`) and averaged per particle (Jacobi,
+    `apply_contact_deltas`).
 
     The cells of a row along x are consecutive slots, so their particles are one run of the sorted order
     (unless a cell is pruned or the grid wraps there): a row is one loop. On CUDA each row can be its own

@@ -6,11 +6,12 @@ The options tune speed, not physics: `SimConfig` holds the physics. None picks t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import numbers
 import warnings
 from dataclasses import dataclass
 
-from hairbot.errors import ConfigError
+from hairbot.errors import ConfigError, require
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -40,22 +41,26 @@ class SolverOptions:
     def validate(self) -> SolverOptions:
         """Check every option's range; raises ConfigError naming the option, what it expects and what it got."""
 
-        def need(ok: bool, field: str, expected: str) -> None:
-            if not ok:
-                raise ConfigError(f"SolverOptions.{field}: expected {expected}, got {getattr(self, field)!r}")
+        need = functools.partial(require, self)
 
         def optional_int(field: str, lo: int, hi: int) -> None:
             value = getattr(self, field)
-            need(value is None or (isinstance(value, numbers.Integral) and lo <= value <= hi), field,
-                 f"None or in {lo}..{hi}")
+            need(
+                value is None or (isinstance(value, numbers.Integral) and lo <= value <= hi),
+                field,
+                f"None or in {lo}..{hi}",
+            )
 
         need(self.use_graph in (None, True, False), "use_graph", "None, True or False")
         optional_int("lanes_per_strand", 1, 1024)
         optional_int("solve_registers", 32, 255)
         optional_int("contact_cells_per_reach", 1, 3)
         threads = self.contact_threads
-        need(threads is None or (isinstance(threads, numbers.Integral) and threads >= 1), "contact_threads",
-             "None or >= 1")
+        need(
+            threads is None or (isinstance(threads, numbers.Integral) and threads >= 1),
+            "contact_threads",
+            "None or >= 1",
+        )
         need(self.split_sweep in (True, False), "split_sweep", "True or False")
         return self
 
@@ -79,7 +84,10 @@ def with_legacy_keywords(options: SolverOptions | None, keywords: dict) -> Solve
         raise ConfigError(f"options: expected a SolverOptions, got {type(options).__name__}")
     if keywords:
         names = ", ".join(sorted(keywords))
-        warnings.warn(f"HairSolver keyword arguments {names} are deprecated: pass options=SolverOptions({names}=...)",
-                      DeprecationWarning, stacklevel=3)
+        warnings.warn(
+            f"HairSolver keyword arguments {names} are deprecated: pass options=SolverOptions({names}=...)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
         options = dataclasses.replace(options, **keywords)
     return options.validate()

@@ -9,6 +9,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.sim import contacts
+from hairbot.sim.launch import launch_step
 from hairbot.sim.solver import HairSolver
 
 
@@ -22,7 +23,7 @@ def kernel_times(solver: HairSolver, steps: int = 2) -> dict[str, float]:
 def _cuda_kernel_times(solver: HairSolver, steps: int) -> dict[str, float]:
     wp.timing_begin(cuda_filter=wp.TIMING_ALL)
     for _ in range(steps):
-        solver._simulate_step()
+        launch_step(solver)
     results = wp.timing_end()
     totals: dict[str, float] = defaultdict(float)
     for r in results:
@@ -49,7 +50,7 @@ def _cpu_kernel_times(solver: HairSolver, steps: int) -> dict[str, float]:
     wp.launch, wp.utils.radix_sort_pairs = timed_launch, timed_sort
     try:
         for _ in range(steps):
-            solver._simulate_step()
+            launch_step(solver)
     finally:
         wp.launch, wp.utils.radix_sort_pairs = launch, sort
     return dict(sorted(totals.items(), key=lambda kv: -kv[1]))

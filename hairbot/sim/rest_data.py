@@ -32,7 +32,7 @@ def root_hair(rest: np.ndarray, cfg: SimConfig) -> np.ndarray:
     seg = np.linalg.norm(np.diff(rest, axis=-2), axis=-1)
     pinned = cfg.pinned_vertices
     arc = np.zeros(rest.shape[:-1])
-    arc[..., pinned:] = np.cumsum(seg[..., pinned - 1:], axis=-1)
+    arc[..., pinned:] = np.cumsum(seg[..., pinned - 1 :], axis=-1)
     reach = np.minimum(cfg.tool_radius + 2.0 * cfg.particle_radius, 0.5 * arc[..., -1:])
     root = arc < reach
     root[..., :pinned] = False
@@ -45,6 +45,7 @@ def distance_grid_bounds(grid: np.ndarray, voxel: float) -> tuple[float, float]:
     sqrt(3) times the steepest such step (1 for an exact distance field); any point outside the grid is at
     least as far from the surface as the least value on the grid's boundary."""
     steepest = max(float(np.abs(np.diff(grid, axis=a)).max()) for a in range(3)) / voxel
-    boundary = min(float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0],
-                                                     grid[:, :, -1]))
+    boundary = min(
+        float(np.min(face)) for face in (grid[0], grid[-1], grid[:, 0], grid[:, -1], grid[:, :, 0], grid[:, :, -1])
+    )
     return math.sqrt(3.0) * max(steepest, 1.0), boundary

@@ -79,8 +79,9 @@ def run_stroke(
             if active:
                 report.max_tool_penetration_m = max(
                     report.max_tool_penetration_m,
-                    checks.tool_penetration(x, tip, axis, cfg.tool_length, cfg.tool_radius, pinned,
-                                            solver.comb_passes_over),
+                    checks.tool_penetration(
+                        x, tip, axis, cfg.tool_length, cfg.tool_radius, pinned, solver.comb_passes_over
+                    ),
                 )
         if on_step is not None:
             on_step(step, solver)

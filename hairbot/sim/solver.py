@@ -22,15 +22,23 @@ import warp as wp
 
 from hairbot.errors import ConfigError, SimulationDiverged
 from hairbot.head import HeadModel, default_head
-from hairbot.sim import contacts, kernels
+from hairbot.sim import contacts, device_data, kernels
 from hairbot.sim.config import SimConfig
 from hairbot.sim.frames import matrix, pose7
 from hairbot.sim.inputs import HairInputError, check_poses, check_positions, scaled_twist_gap, world_gaps
+from hairbot.sim.launch import launch_step
 from hairbot.sim.options import SolverOptions, with_legacy_keywords
-from hairbot.sim.rest_data import distance_grid_bounds, root_hair, strand_angles
+from hairbot.sim.rest_data import strand_angles
 
-__all__ = ["DIVERGENCE_LIMIT_M", "HairInputError", "HairSolver", "SolverOptions", "SolverState", "scaled_twist_gap",
-           "strand_angles"]
+__all__ = [
+    "DIVERGENCE_LIMIT_M",
+    "HairInputError",
+    "HairSolver",
+    "SolverOptions",
+    "SolverState",
+    "scaled_twist_gap",
+    "strand_angles",
+]
 
 DIVERGENCE_LIMIT_M = 5.0
 """A particle farther than this from its head, m, counts as diverged."""
@@ -145,47 +153,21 @@ class HairSolver:
             pose7(np.linalg.inv(self.T_world_solver)).astype(np.float32), dtype=wp.transform, device=dev
         )
 
-        self.contacts = kernels.ContactRecord()
-        self.contacts.normal = wp.zeros(P, dtype=wp.vec3, device=dev)
-        self.contacts.depth = wp.zeros(P, dtype=float, device=dev)
-        self.contacts.velocity = wp.zeros(P, dtype=wp.vec3, device=dev)
-        self.contacts.friction = wp.zeros(P, dtype=float, device=dev)
-        self.contacts.kind = wp.zeros(P, dtype=int, device=dev)
-        self.poses = kernels.SubstepPoses()
-        self.poses.head = wp.zeros(W, dtype=wp.transform, device=dev)
-        self.poses.head_prev = wp.zeros(W, dtype=wp.transform, device=dev)
-        for name in ("tip0", "axis0", "tip1", "axis1"):
-            setattr(self.poses, name, wp.zeros(W, dtype=wp.vec3, device=dev))
-        self.head_collider = kernels.HeadCollider()
-        self.head_collider.sdf = wp.array(self.head.sdf_grid, dtype=float, device=dev)
-        self.head_collider.origin = wp.vec3(*self.head.origin)
-        self.head_collider.inv_voxel = 1.0 / self.head.voxel
-        # Contact distance to the head: the particle radius, but never more than the vertex's clearance in
-        # the rest shape. Vertices near the roots sit closer to the scalp than a radius; pushing them out at
-        # the first step would stretch the short root segments many times over (or "inflate" the style).
-        # Hair may not get closer to the head than it started, or than r.
-        clearance = self.head.sdf(rest.reshape(-1, 3))
-        margin = np.clip(clearance, 0.0, cfg.particle_radius).astype(np.float32)
-        self.head_collider.margin = scalar(margin)
-        self.head_collider.slack = wp.zeros(P, dtype=float, device=dev)
-        self.head_collider.lipschitz, self.head_collider.boundary_clearance = distance_grid_bounds(
-            self.head.sdf_grid, self.head.voxel)
-        self.head_collider.friction = cfg.head_friction
-        self.tool_collider = kernels.ToolCollider()
-        self.tool_collider.radius = cfg.tool_radius
-        self.tool_collider.length = cfg.tool_length
-        self.tool_collider.friction = cfg.tool_friction
-        self.tool_collider.slack = wp.zeros(P, dtype=float, device=dev)
-        self.comb_passes_over = root_hair(rest, cfg)
-        self.tool_collider.touches = scalar((~self.comb_passes_over).reshape(-1).astype(np.int32), dtype=int)
+        self.contacts = device_data.contact_record(P, dev)
+        self.poses = device_data.substep_poses(W, dev)
+        self.head_collider = device_data.head_collider(self.head, rest, cfg, dev)
+        self.tool_collider, self.comb_passes_over = device_data.tool_collider(rest, cfg, dev)
 
         self.contact_grid = None
         if cfg.inter_strand_contacts:
             strides = contacts.contact_strides(rest, cfg.particle_radius, cfg.contact_spacing)
             members = contacts.strided_members(strides[:S], N)  # the first world's
             cells = opts.contact_cells_per_reach or contacts.cells_per_reach(
-                rest.reshape(-1, 3)[members], cfg.particle_radius, int(contacts.members_per_strand(strides, N).sum()),
-                self.device.is_cuda)
+                rest.reshape(-1, 3)[members],
+                cfg.particle_radius,
+                int(contacts.members_per_strand(strides, N).sum()),
+                self.device.is_cuda,
+            )
             self.contact_grid = contacts.ContactGrid(W, S, N, cfg.particle_radius, dev, cells, strides)
 
         # Threads per strand in the constraint solve: one warp on CUDA by default; one on the CPU, whose
@@ -198,15 +180,19 @@ class HairSolver:
         rows = self.contact_grid.rows if self.contact_grid is not None else 1
         self.contact_threads = opts.contact_threads or (rows if self.device.is_cuda else 1)
         if not 1 <= self.contact_threads <= rows:
-            raise ConfigError(f"SolverOptions.contact_threads: expected 1..{rows} (the rows of contact cells around "
-                              f"a particle), got {self.contact_threads}")
-        self._strand_params = _strand_solve_params(cfg)
+            raise ConfigError(
+                f"SolverOptions.contact_threads: expected 1..{rows} (the rows of contact cells around "
+                f"a particle), got {self.contact_threads}"
+            )
+        self._strand_params = device_data.strand_solve_params(cfg)
         # The captured step allocates stream-ordered temporaries (the contact grid's sort and scan): a CUDA
         # graph can hold those only with Warp's memory pool, on by default where the driver has one.
         pooled = self.device.is_cuda and wp.is_mempool_enabled(self.device)
         if opts.use_graph and self.device.is_cuda and not pooled:
-            raise ConfigError(f"SolverOptions.use_graph: capturing the step needs Warp's memory pool on {self.device} "
-                              "(wp.set_mempool_enabled(device, True)), which is off; pass use_graph=False")
+            raise ConfigError(
+                f"SolverOptions.use_graph: capturing the step needs Warp's memory pool on {self.device} "
+                "(wp.set_mempool_enabled(device, True)), which is off; pass use_graph=False"
+            )
         self._use_graph = pooled and opts.use_graph is not False
         self._graph = None
 
@@ -244,8 +230,12 @@ class HairSolver:
         must have been placed with `set_tool` once (so the sweep has a start)."""
         if tip.shape != (self.num_worlds,) or axis.shape != (self.num_worlds,):
             raise HairInputError(f"tool arrays must be [{self.num_worlds}] vec3, got {tip.shape} and {axis.shape}")
-        wp.launch(kernels.world_to_solver, dim=self.num_worlds, device=self.device,
-                  inputs=[self._solver_from_world, tip, axis, self.tool_tip1, self.tool_axis1])
+        wp.launch(
+            kernels.world_to_solver,
+            dim=self.num_worlds,
+            device=self.device,
+            inputs=[self._solver_from_world, tip, axis, self.tool_tip1, self.tool_axis1],
+        )
 
     def set_head_pose(self, T_world_head: np.ndarray) -> None:
         """Head pose at the END of the next step: [B, 4, 4] or [4, 4]. Roots move with it."""
@@ -275,81 +265,28 @@ class HairSolver:
         non-finite state."""
         if self._use_graph:
             if self._graph is None:
-                self._simulate_step()  # compile kernels before capturing
+                launch_step(self)  # compile kernels before capturing
                 with wp.ScopedCapture(device=self.device) as capture:
-                    self._simulate_step()
+                    launch_step(self)
                 self._graph = capture.graph
             else:
                 wp.capture_launch(self._graph)
         else:
-            self._simulate_step()
+            launch_step(self)
         self.steps += 1
         if self.steps % self.config.check_every == 0:
             self.check_finite()
-
-    def _simulate_step(self) -> None:
-        cfg = self.config
-        W, S, N = self.num_worlds, self.num_strands, self.num_vertices
-        P, G = W * S * N, W * S
-        h = cfg.substep_dt
-        dev = self.device
-        self.tool_impulse.zero_()
-        lanes = self.lanes_per_strand
-        solve_strands = kernels.solve_strands(N, fast_math=dev.is_cuda, max_registers=self.solve_registers,
-                                              split_sweep=self.split_sweep)
-
-        def launch(kernel, dim, *inputs):
-            wp.launch(kernel, dim=dim, device=dev, inputs=list(inputs))
-
-        for k in range(cfg.substeps):
-            a0, a1 = k / cfg.substeps, (k + 1) / cfg.substeps
-            launch(kernels.interpolate_poses, W, self.head_pose0, self.head_pose1, self.tool_tip0,
-                   self.tool_axis0, self.tool_tip1, self.tool_axis1, a0, a1, self.poses)
-            launch(kernels.integrate, P, self.x, self.v, self.x_start, self.inv_mass, self.rest_head,
-                   self.gravity_on, self.paused, self.head_pose0, self.head_pose1, self.contacts.depth, self.gravity,
-                   cfg.damping, h, a1, N, S)
-            self.awake.zero_()
-            launch(kernels.prepare_solve, P, self.x_start, self.gravity_on, self.paused, self.tool_collider,
-                   self.tool_active, self.head_pose0, self.head_pose1, self.poses, cfg.particle_radius,
-                   self.awake, N, S)
-            if self.contact_grid is not None:
-                grid = self.contact_grid
-                grid.build(self.x, self.x_start, self.inv_mass)
-                grid.collide(cfg.particle_radius, cfg.hair_friction, self.contact_threads)
-                launch(contacts.apply_contact_deltas, P, self.x, self.inv_mass, grid.delta, grid.hits,
-                       grid.sorted.slot_of, cfg.relaxation, grid.strides, self.awake, N)
-            wp.launch(solve_strands, dim=(G, lanes), block_dim=lanes, device=dev,
-                      inputs=[self.x, self.x_start, self.v, self.inv_mass, self.rest_length, self.rest_bend,
-                              self.rest_twist, self.twist_gap, self.gravity_on, self.paused, self.head_collider,
-                              self.tool_collider, self.tool_active, self.poses, self.contacts, self.tool_impulse,
-                              self.speed_capped, self._strand_params, self.resting, self.awake, S, lanes])
-            if self.split_sweep:
-                self._sweep_and_finish(G, N)
-        if cfg.gravity_mode == "scheduled":
-            launch(kernels.schedule_gravity, G, self.x, self.rest_head, self.head_pose1, self.gravity_on,
-                   self.paused, cfg.gravity_threshold, N, S)
-        wp.copy(self.head_pose0, self.head_pose1)
-        wp.copy(self.tool_tip0, self.tool_tip1)
-        wp.copy(self.tool_axis0, self.tool_axis1)
-
-    def _sweep_and_finish(self, G: int, N: int) -> None:
-        """The split solve's follow-the-leader sweep (a thread per strand) and velocity update."""
-        dev, S = self.device, self.num_strands
-        if self._strand_params.inextensible != 0:
-            wp.launch(kernels.sweep_strands, dim=G, device=dev,
-                      inputs=[*self._strand_rows, self.head_collider, self.tool_collider, self.tool_active, self.poses,
-                              self.contacts, self._strand_params, self.paused, self.awake, S])
-        wp.launch(kernels.finish_strands, dim=G * N, device=dev,
-                  inputs=[self.x, self.x_start, self.v, self.inv_mass, self.contacts, self.tool_impulse,
-                          self.speed_capped, self.gravity_on, self.poses, self._strand_params, self.paused, self.awake, self.resting,
-                          N, S])
 
     def check_finite(self) -> None:
         """Raise SimulationDiverged naming the first world with a non-finite or runaway particle."""
         self.diverged.zero_()
         per_world = self.num_strands * self.num_vertices
-        wp.launch(kernels.find_divergence, dim=self.num_worlds * per_world, device=self.device,
-                  inputs=[self.x, self.head_pose1, DIVERGENCE_LIMIT_M, per_world, self.diverged])
+        wp.launch(
+            kernels.find_divergence,
+            dim=self.num_worlds * per_world,
+            device=self.device,
+            inputs=[self.x, self.head_pose1, DIVERGENCE_LIMIT_M, per_world, self.diverged],
+        )
         bad = np.flatnonzero(self.diverged.numpy())
         if len(bad):
             raise SimulationDiverged(int(bad[0]), self.steps, f"{len(bad)} of {self.num_worlds} worlds")
@@ -375,7 +312,7 @@ class HairSolver:
             per = self.num_strands * self.num_vertices
             x = np.zeros((len(index), *shape), np.float32)
             for k, w in enumerate(index):
-                x[k] = self.x[w * per:(w + 1) * per].numpy().reshape(shape)
+                x[k] = self.x[w * per : (w + 1) * per].numpy().reshape(shape)
         R, t = T[index, :3, :3], T[index, :3, 3]
         return (np.einsum("wij,wsnj->wsni", R, x.astype(np.float64)) + t[:, None, None]).astype(np.float32)
 
@@ -436,32 +373,12 @@ class HairSolver:
         self.resting.assign((state.resting.astype(bool) & still).astype(np.int32).reshape(-1))
         self.head_pose0.assign(state.head_pose)
         self.head_pose1.assign(state.head_pose)
-        for arr0, arr1, cols in ((self.tool_tip0, self.tool_tip1, slice(0, 3)),
-                                 (self.tool_axis0, self.tool_axis1, slice(3, 6))):
+        for arr0, arr1, cols in (
+            (self.tool_tip0, self.tool_tip1, slice(0, 3)),
+            (self.tool_axis0, self.tool_axis1, slice(3, 6)),
+        ):
             arr0.assign(state.tool[:, cols])
             arr1.assign(state.tool[:, cols])
         self._tool_active_host = state.tool[:, 6].astype(np.int32)
         self.tool_active.assign(self._tool_active_host)
         self.steps = state.steps
-
-
-def _strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
-    """The per-strand constraint solve's constants (built once: the config does not change)."""
-    h = cfg.substep_dt
-    params = kernels.StrandSolveParams()
-    params.stretch_iterations = cfg.stretch_iterations
-    params.bending_iterations = cfg.bending_iterations
-    params.twist_iterations = cfg.twist_iterations
-    params.alpha_stretch = cfg.stretch_compliance / h**2
-    params.alpha_bend = cfg.bending_compliance / h**2
-    params.alpha_twist = cfg.twist_compliance / h**2
-    params.relax = cfg.relaxation
-    params.radius = cfg.particle_radius
-    params.dt = h
-    params.inextensible = int(cfg.stretch_compliance == 0.0)
-    params.slip_stretch = cfg.tool_slip_stretch
-    params.mass_scale = cfg.force_linear_density / cfg.linear_density
-    params.rest_speed = cfg.rest_speed
-    params.max_speed = cfg.max_speed
-    params.sleep_at_rest = int(cfg.sleep_at_rest)
-    return params

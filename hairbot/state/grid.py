@@ -228,17 +228,20 @@ class HairState:
         occupancy [*B, X, Y, Z] bool, orientation_occupied [n, 3] float32 = orientation[occupancy] in C order.
         """
         state = self.to_numpy()
-        atomic_write(path, lambda f: np.savez_compressed(
-            f,
-            format=np.array(FILE_FORMAT),
-            version=np.int64(FILE_VERSION),
-            grid_shape=np.asarray(self.grid.shape, dtype=np.int64),
-            voxel_m=np.float64(self.grid.voxel_m),
-            origin_m=np.asarray(self.grid.origin_m, dtype=np.float64),
-            batch_shape=np.asarray(self.batch_shape, dtype=np.int64),
-            occupancy=state.occupancy,
-            orientation_occupied=state.orientation[state.occupancy],
-        ))
+        atomic_write(
+            path,
+            lambda f: np.savez_compressed(
+                f,
+                format=np.array(FILE_FORMAT),
+                version=np.int64(FILE_VERSION),
+                grid_shape=np.asarray(self.grid.shape, dtype=np.int64),
+                voxel_m=np.float64(self.grid.voxel_m),
+                origin_m=np.asarray(self.grid.origin_m, dtype=np.float64),
+                batch_shape=np.asarray(self.batch_shape, dtype=np.int64),
+                occupancy=state.occupancy,
+                orientation_occupied=state.orientation[state.occupancy],
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | Path, grid: GridConfig | None = None) -> "HairState":
@@ -293,8 +296,11 @@ class HairState:
             raise HairFileError(path, "orientation holds non-finite values")
         norms = np.linalg.norm(values, axis=-1)
         if count and np.abs(norms - 1.0).max() > 1e-3:
-            raise HairFileError(path, f"orientation must be unit where occupied, found norms up to "
-                                      f"{np.abs(norms - 1.0).max():.3g} away from 1")
+            raise HairFileError(
+                path,
+                f"orientation must be unit where occupied, found norms up to "
+                f"{np.abs(norms - 1.0).max():.3g} away from 1",
+            )
         ori = np.zeros(occ.shape + (3,), dtype=np.float32)
         ori[occ] = values
         return cls(occupancy=occ, orientation=ori, grid=file_grid)

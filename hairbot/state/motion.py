@@ -151,8 +151,13 @@ def motion_map_from_poses(
     return out[:total].view(batch, *grid.shape, poses, 2)
 
 
-def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 64,
-                          tool_length_m: float = TOOL_LENGTH_M, device: str | torch.device = "cpu") -> np.ndarray:
+def distance_to_tool_path(
+    points: np.ndarray,
+    stroke: Stroke,
+    num_poses: int = 64,
+    tool_length_m: float = TOOL_LENGTH_M,
+    device: str | torch.device = "cpu",
+) -> np.ndarray:
     """Distance from points to the region the tool's centre line sweeps: the minimum over `num_poses` poses
     uniform in time of the distance to that pose's centre line segment. points [P, 3] m -> [P] m (float64,
     computed on `device`).
@@ -163,8 +168,13 @@ def distance_to_tool_path(points: np.ndarray, stroke: Stroke, num_poses: int = 6
     return distance_to_tool_poses(points, tips, axes, tool_length_m, device)
 
 
-def distance_to_tool_poses(points: np.ndarray, tips: np.ndarray, axes: np.ndarray,
-                           tool_length_m: float = TOOL_LENGTH_M, device: str | torch.device = "cpu") -> np.ndarray:
+def distance_to_tool_poses(
+    points: np.ndarray,
+    tips: np.ndarray,
+    axes: np.ndarray,
+    tool_length_m: float = TOOL_LENGTH_M,
+    device: str | torch.device = "cpu",
+) -> np.ndarray:
     """Distance from points [P, 3] to the nearest of the tool's centre line segments at the poses (tips [K, 3],
     unit axes [K, 3]), m -> [P] (float64; see `distance_to_tool_path`)."""
     p = np.asarray(points, dtype=np.float64)

@@ -35,9 +35,7 @@ def strands_to_points(positions: np.ndarray, spacing_m: float = DENSE_SPACING_M)
     return segments.points(np.arange(segments.total))
 
 
-def downsample_points(
-    xyz: np.ndarray, dirs: np.ndarray, count: int, seed: Seed = 0
-) -> tuple[np.ndarray, np.ndarray]:
+def downsample_points(xyz: np.ndarray, dirs: np.ndarray, count: int, seed: Seed = 0) -> tuple[np.ndarray, np.ndarray]:
     """Uniform random subset of `count` points without replacement (all points, in order, when there are no
     more than `count`). xyz, dirs [P, 3] -> [min(P, count), 3] each."""
     xyz, dirs = np.asarray(xyz), np.asarray(dirs)

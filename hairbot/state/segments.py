@@ -230,7 +230,10 @@ _CHUNK_ELEMENTS = 1 << 24
 
 
 def _grow(
-    seed_xyz: torch.Tensor, seed_dir: torch.Tensor, seed_ok: torch.Tensor, field: _GridField | _PointField,
+    seed_xyz: torch.Tensor,
+    seed_dir: torch.Tensor,
+    seed_ok: torch.Tensor,
+    field: _GridField | _PointField,
     config: SegmentConfig,
 ) -> Segments:
     """Trace both ways from seeds [B, M, 3] (directions [B, M, 3], existence [B, M]) -> Segments [B, M, L, 3]."""

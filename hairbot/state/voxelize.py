@@ -81,8 +81,14 @@ def principal_axis(tensor: torch.Tensor) -> torch.Tensor:
     largest = q + 2.0 * p * torch.cos(torch.acos(r) / 3.0)
     m = tensor - largest[..., None, None] * eye
     rows = m.unbind(-2)
-    crosses = torch.stack([torch.linalg.cross(rows[0], rows[1]), torch.linalg.cross(rows[0], rows[2]),
-                           torch.linalg.cross(rows[1], rows[2])], dim=-2)  # [..., 3, 3]
+    crosses = torch.stack(
+        [
+            torch.linalg.cross(rows[0], rows[1]),
+            torch.linalg.cross(rows[0], rows[2]),
+            torch.linalg.cross(rows[1], rows[2]),
+        ],
+        dim=-2,
+    )  # [..., 3, 3]
     norms = crosses.norm(dim=-1)
     best = norms.argmax(-1, keepdim=True)
     axis = crosses.gather(-2, best[..., None].expand(*best.shape, 3)).squeeze(-2)
@@ -91,8 +97,11 @@ def principal_axis(tensor: torch.Tensor) -> torch.Tensor:
     row_norms = m.norm(dim=-1)
     longest = m.gather(-2, row_norms.argmax(-1, keepdim=True)[..., None].expand(*row_norms.shape[:-1], 1, 3))
     longest = longest.squeeze(-2)
-    helper = torch.where((longest[..., :1].abs() < 0.9 * longest.norm(dim=-1, keepdim=True)),
-                         eye[0].expand_as(longest), eye[1].expand_as(longest))
+    helper = torch.where(
+        (longest[..., :1].abs() < 0.9 * longest.norm(dim=-1, keepdim=True)),
+        eye[0].expand_as(longest),
+        eye[1].expand_as(longest),
+    )
     orthogonal = torch.linalg.cross(longest, helper)
     scale = m.square().sum((-2, -1))
     degenerate = axis_norm.square() <= 1e-20 * scale.square()
@@ -145,9 +154,7 @@ def voxelize_points_torch(
     flat = torch.where(keep, grid.flat_index(idx) + batch_offset, batch * num).reshape(-1)  # [B*P]
     entries = torch.stack([t[..., r] * t[..., c] for r, c in zip(_ROWS, _COLS)], dim=-1).reshape(-1, 6)
     acc = torch.zeros(batch * num + 1, 6, dtype=torch.float64, device=device).index_add_(0, flat, entries)
-    hits = torch.zeros(batch * num + 1, dtype=torch.int64, device=device).index_add_(
-        0, flat, torch.ones_like(flat)
-    )
+    hits = torch.zeros(batch * num + 1, dtype=torch.int64, device=device).index_add_(0, flat, torch.ones_like(flat))
     occupied = hits[:-1] > 0  # [B*V]
     sel = occupied.nonzero().squeeze(-1)  # [U]
     e = acc[sel]  # [U, 6]

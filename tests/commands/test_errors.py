@@ -55,40 +55,52 @@ def run_cli(argv, capsys) -> tuple[int, str, str]:
 
 
 # --- item 2: one-line errors, before any work ------------------------------------------------------------
-@pytest.mark.parametrize("argv, expected", [
-    (["sim", "--out", "{d}/a_file", "--steps", "5"], ("--out", "exists and is not a folder")),
-    (["sim", "--out", "{d}/a_file/below", "--steps", "5"], ("--out", "is a file, not a folder")),
-    (["sim", "--out", "{d}/o", "--strands", "0"], ("--strands", ">= 1", "got 0")),
-    (["sim", "--out", "{d}/o", "--vertices", "1"], ("--vertices", ">= 2")),
-    (["sim", "--out", "{d}/o", "--steps", "0"], ("--steps", ">= 1")),
-    (["sim", "--out", "{d}/o", "--style", "nope"], ("unknown hairstyle 'nope'",)),
-    (["styles", "--out", "{d}/a_file"], ("--out", "exists and is not a folder")),
-    (["styles", "--list", "--only", "nope"], ("--only", "unknown hairstyle 'nope'")),
-    (["styles", "--list", "--strands", "0"], ("--strands",)),
-    (["show", "{d}/notes.npz"], ("notes.npz", "not a hairbot state/strands file")),
-    (["show", "{d}/array.npy"], ("array.npy", "not a hairbot state/strands file")),
-    (["show", "{d}/empty_stroke.json"], ("not a hairbot state/strands file",)),
-    (["show", "{d}/missing.npz"], ("missing.npz", "no such file")),
-    (["show", "{d}/notes.npz", "--out", "{d}"], ("--out", "is a folder")),
-    (["execute", "--stroke", "{d}/empty_stroke.json"], ("empty_stroke.json", "at least 2 poses", "got 0")),
-    (["execute", "--stroke", str(EXAMPLE), "--json", "{d}"], ("--json", "is a folder")),
-    (["execute", "--stroke", str(EXAMPLE), "--sim", "--out", "{d}/a_file"], ("--out", "exists and is not a folder")),
-    (["execute", "--stroke", str(EXAMPLE), "--sim", "--style", "nope"], ("unknown hairstyle 'nope'",)),
-    (["execute", "--stroke", str(EXAMPLE), "--out", "{d}/o"], ("--out", "--sim")),
-])
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["sim", "--out", "{d}/a_file", "--steps", "5"], ("--out", "exists and is not a folder")),
+        (["sim", "--out", "{d}/a_file/below", "--steps", "5"], ("--out", "is a file, not a folder")),
+        (["sim", "--out", "{d}/o", "--strands", "0"], ("--strands", ">= 1", "got 0")),
+        (["sim", "--out", "{d}/o", "--vertices", "1"], ("--vertices", ">= 2")),
+        (["sim", "--out", "{d}/o", "--steps", "0"], ("--steps", ">= 1")),
+        (["sim", "--out", "{d}/o", "--style", "nope"], ("unknown hairstyle 'nope'",)),
+        (["styles", "--out", "{d}/a_file"], ("--out", "exists and is not a folder")),
+        (["styles", "--list", "--only", "nope"], ("--only", "unknown hairstyle 'nope'")),
+        (["styles", "--list", "--strands", "0"], ("--strands",)),
+        (["show", "{d}/notes.npz"], ("notes.npz", "not a hairbot state/strands file")),
+        (["show", "{d}/array.npy"], ("array.npy", "not a hairbot state/strands file")),
+        (["show", "{d}/empty_stroke.json"], ("not a hairbot state/strands file",)),
+        (["show", "{d}/missing.npz"], ("missing.npz", "no such file")),
+        (["show", "{d}/notes.npz", "--out", "{d}"], ("--out", "is a folder")),
+        (["execute", "--stroke", "{d}/empty_stroke.json"], ("empty_stroke.json", "at least 2 poses", "got 0")),
+        (["execute", "--stroke", str(EXAMPLE), "--json", "{d}"], ("--json", "is a folder")),
+        (
+            ["execute", "--stroke", str(EXAMPLE), "--sim", "--out", "{d}/a_file"],
+            ("--out", "exists and is not a folder"),
+        ),
+        (["execute", "--stroke", str(EXAMPLE), "--sim", "--style", "nope"], ("unknown hairstyle 'nope'",)),
+        (["execute", "--stroke", str(EXAMPLE), "--out", "{d}/o"], ("--out", "--sim")),
+    ],
+)
 def test_bad_input_is_one_line_before_any_work(argv, expected, files, capsys):
     argv = [a.replace("{d}", str(files)) for a in argv]
     code, out, err = run_cli(argv, capsys)
     one_line_error(code, err, f"hairbot {argv[0]}", *expected)
     assert not (files / "o").exists() and sorted(p.name for p in files.iterdir()) == [
-        "a_file", "array.npy", "empty_stroke.json", "notes.npz"]  # nothing written
+        "a_file",
+        "array.npy",
+        "empty_stroke.json",
+        "notes.npz",
+    ]  # nothing written
 
 
 def test_a_cuda_device_on_a_machine_without_one_is_one_line(files, capsys):
     if cuda_available():
         pytest.skip("this machine has a CUDA device")
-    for argv in (["sim", "--out", str(files / "o"), "--device", "cuda:0"],
-                 ["execute", "--stroke", str(EXAMPLE), "--sim", "--device", "cuda:0"]):
+    for argv in (
+        ["sim", "--out", str(files / "o"), "--device", "cuda:0"],
+        ["execute", "--stroke", str(EXAMPLE), "--sim", "--device", "cuda:0"],
+    ):
         code, out, err = run_cli(argv, capsys)
         one_line_error(code, err, f"hairbot {argv[0]}", "--device cuda:0", "no CUDA device")
     code, out, err = run_cli(["sim", "--out", str(files / "o"), "--device", "gpu"], capsys)
@@ -96,26 +108,38 @@ def test_a_cuda_device_on_a_machine_without_one_is_one_line(files, capsys):
 
 
 def test_the_sim_command_error_has_no_traceback_in_a_fresh_process(files):
-    done = subprocess.run([sys.executable, "-m", "hairbot.cli", "sim", "--out", str(files / "a_file"), "--steps", "5"],
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "hairbot.cli", "sim", "--out", str(files / "a_file"), "--steps", "5"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     one_line_error(done.returncode, done.stderr, "hairbot sim", "exists and is not a folder")
     assert done.stdout == ""
 
 
-@pytest.mark.parametrize("script, argv, expected", [
-    ("batched_strokes.py", ["--worlds", "0"], ("--worlds", ">= 1", "got 0")),
-    ("batched_strokes.py", ["--style", "nope"], ("unknown hairstyle 'nope'",)),
-    ("batched_strokes.py", ["--strands", "-3"], ("--strands", "got -3")),
-    ("stroke_demo.py", ["--vertices", "1"], ("--vertices", ">= 2")),
-    ("stroke_demo.py", ["--stroke", "{d}/empty_stroke.json"], ("at least 2 poses",)),
-    ("stroke_demo.py", ["--out", "{d}/a_file"], ("--out", "exists and is not a folder")),
-])
+@pytest.mark.parametrize(
+    "script, argv, expected",
+    [
+        ("batched_strokes.py", ["--worlds", "0"], ("--worlds", ">= 1", "got 0")),
+        ("batched_strokes.py", ["--style", "nope"], ("unknown hairstyle 'nope'",)),
+        ("batched_strokes.py", ["--strands", "-3"], ("--strands", "got -3")),
+        ("stroke_demo.py", ["--vertices", "1"], ("--vertices", ">= 2")),
+        ("stroke_demo.py", ["--stroke", "{d}/empty_stroke.json"], ("at least 2 poses",)),
+        ("stroke_demo.py", ["--out", "{d}/a_file"], ("--out", "exists and is not a folder")),
+    ],
+)
 def test_scene_scripts_reject_bad_options_in_one_line(script, argv, expected, files):
     argv = [a.replace("{d}", str(files)) for a in argv]
     if "--out" not in argv:
         argv += ["--out", str(files / "o")]
-    done = subprocess.run([sys.executable, str(ROOT / "scenes" / script), *argv], capture_output=True, text=True,
-                          timeout=300, env={**os.environ, "MUJOCO_GL": "egl"})
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scenes" / script), *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     one_line_error(done.returncode, done.stderr, script, *expected)
     assert done.stdout == "" and not (files / "o").exists()
 
@@ -123,8 +147,11 @@ def test_scene_scripts_reject_bad_options_in_one_line(script, argv, expected, fi
 def test_stroke_files_without_poses_are_stroke_errors(tmp_path):
     from hairbot.stroke import Stroke, StrokeError
 
-    for text, expected in (('{"poses": []}', "got 0 poses"), ('{"poses": [{"tip": [0, 0, 0], "axis": [0, 0, 1]}]}',
-                                                              "got 1 poses"), ('{"poses": {}}', "got a dict")):
+    for text, expected in (
+        ('{"poses": []}', "got 0 poses"),
+        ('{"poses": [{"tip": [0, 0, 0], "axis": [0, 0, 1]}]}', "got 1 poses"),
+        ('{"poses": {}}', "got a dict"),
+    ):
         path = tmp_path / "s.json"
         path.write_text(text)
         with pytest.raises(StrokeError, match=expected):
@@ -152,8 +179,25 @@ def test_demo_sizes_are_not_silently_replaced():
 
 # --- item 3: Warp quiet, stdout machine-readable ----------------------------------------------------------
 def test_sim_stdout_is_only_json(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "hairbot.cli", "sim", "--strands", "20", "--vertices", "8", "--steps",
-                           "5", "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hairbot.cli",
+            "sim",
+            "--strands",
+            "20",
+            "--vertices",
+            "8",
+            "--steps",
+            "5",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(done.stdout)
     assert summary["steps"] == 5 and summary["strands"] == 20
@@ -161,9 +205,27 @@ def test_sim_stdout_is_only_json(tmp_path):
         assert noise not in done.stdout
         assert noise not in done.stderr.replace("--verbose", "")
     assert "Could not find or load the NVIDIA CUDA driver" not in done.stderr
-    verbose = subprocess.run([sys.executable, "-m", "hairbot.cli", "sim", "--verbose", "--strands", "20", "--vertices",
-                              "8", "--steps", "2", "--no-progress", "--out", str(tmp_path)], capture_output=True,
-                             text=True, timeout=600)
+    verbose = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hairbot.cli",
+            "sim",
+            "--verbose",
+            "--strands",
+            "20",
+            "--vertices",
+            "8",
+            "--steps",
+            "2",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert verbose.returncode == 0 and "Warp " in verbose.stdout + verbose.stderr
 
 
@@ -188,16 +250,22 @@ def test_hair_forces_are_printed_in_millinewtons():
 
 # --- item 6: --help imports nothing heavy -----------------------------------------------------------------
 def test_the_parser_imports_no_heavy_package():
-    code = ("import sys; from hairbot.cli import build_parser; p = build_parser(); p.format_help(); "
-            "[a.choices[c].format_help() for a in p._actions if hasattr(a, 'choices') and isinstance(a.choices, dict) "
-            "for c in a.choices]; "
-            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    code = (
+        "import sys; from hairbot.cli import build_parser; p = build_parser(); p.format_help(); "
+        "[a.choices[c].format_help() for a in p._actions if hasattr(a, 'choices') and isinstance(a.choices, dict) "
+        "for c in a.choices]; "
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
     for argv in (["--help"], ["sim", "--help"], ["show", "--help"], ["execute", "--help"], ["styles", "--help"]):
-        done = subprocess.run([sys.executable, "-X", "importtime", "-m", "hairbot.cli", *argv], capture_output=True,
-                              text=True, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-X", "importtime", "-m", "hairbot.cli", *argv],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert done.returncode == 0 and "usage: hairbot" in done.stdout
         imported = {line.split("|")[-1].strip() for line in done.stderr.splitlines() if "|" in line}
         assert not imported & set(HEAVY), (argv, sorted(imported & set(HEAVY)))

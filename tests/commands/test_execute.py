@@ -39,21 +39,28 @@ def test_dry_run_writes_the_documented_json(tmp_path, capsys):
     np.testing.assert_allclose(np.diff(t), 1.0 / doc["rate_hz"], atol=1e-12)
     np.testing.assert_allclose(q[0], robot.home_q, atol=1e-12)  # a dry run starts at home
     assert all(c["passed"] for c in doc["checks"]) and doc["passed"] is True
-    assert {c["rule"] for c in doc["checks"]} >= {"eye_keepout", "face_keepout", "tool_speed_near_head",
-                                                   "joint_position", "workspace", "hair_force"}
+    assert {c["rule"] for c in doc["checks"]} >= {
+        "eye_keepout",
+        "face_keepout",
+        "tool_speed_near_head",
+        "joint_position",
+        "workspace",
+        "hair_force",
+    }
     # The JSON is self-consistent: FK of q with its own frames puts the tool tip on every stroke pose.
     T_hb, T_ft = np.array(doc["T_head_base"]), np.array(doc["T_flange_tip"])
     tips = (T_hb @ uf850.dh_flange_pose(q) @ T_ft)[:, :3, 3]
     stroke = Stroke.load(EXAMPLE)
     seg = next(s for s in doc["segments"] if s["label"] == "stroke")
-    d = np.linalg.norm(tips[seg["start"]:seg["stop"], None] - stroke.tips[None], axis=-1).min(axis=0)
+    d = np.linalg.norm(tips[seg["start"] : seg["stop"], None] - stroke.tips[None], axis=-1).min(axis=0)
     assert d.max() < 1e-3
 
 
 def test_unreachable_stroke_exits_nonzero_with_one_line(tmp_path, capsys):
     bad = tmp_path / "far.json"
-    Stroke(tips=np.array([[0.0, 2.0, 0.2], [0.0, 2.1, 0.2]]), axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]),
-           duration_s=1.0).save(bad)
+    Stroke(
+        tips=np.array([[0.0, 2.0, 0.2], [0.0, 2.1, 0.2]]), axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]), duration_s=1.0
+    ).save(bad)
     code, out, err = run_cli(["--stroke", str(bad)], capsys)
     assert code != 0
     lines = err.strip().splitlines()
@@ -99,16 +106,20 @@ def _fake_arm(monkeypatch, checked_start):
 
     fake = FakeXArm(angles_rad=checked_start)
     clock = _Clock()
-    monkeypatch.setattr(execute_cmd, "make_xarm_executor", lambda ip: XArmExecutor(
-        XArmConfig(ip=ip), sdk_factory=lambda _: fake, clock=clock, sleep=clock.sleep))
+    monkeypatch.setattr(
+        execute_cmd,
+        "make_xarm_executor",
+        lambda ip: XArmExecutor(XArmConfig(ip=ip), sdk_factory=lambda _: fake, clock=clock, sleep=clock.sleep),
+    )
     return fake
 
 
 def test_execute_with_yes_streams_to_the_arm(monkeypatch, tmp_path, capsys):
     fake = _fake_arm(monkeypatch, default_robot().home_q)
     out_path = tmp_path / "run.json"
-    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--yes",
-                              "--json", str(out_path)], capsys)
+    code, out, err = run_cli(
+        ["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--yes", "--json", str(out_path)], capsys
+    )
     assert code == 0, err
     doc = json.loads(out_path.read_text())
     servo = [c for c in fake.calls if c[0] == "set_servo_angle_j"]

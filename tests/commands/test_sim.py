@@ -13,8 +13,22 @@ from hairbot.hair.io import load_hair
 
 def test_hairbot_sim_writes_strands_renders_and_checks(tmp_path):
     out = tmp_path / "sim"
-    cmd = [sys.executable, "-m", "hairbot.cli", "sim", "--preset", "cpu-small", "--steps", "30", "--strands", "30",
-           "--vertices", "10", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hairbot.cli",
+        "sim",
+        "--preset",
+        "cpu-small",
+        "--steps",
+        "30",
+        "--strands",
+        "30",
+        "--vertices",
+        "10",
+        "--out",
+        str(out),
+    ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     # stdout is only the JSON summary (Warp's banner and module-load lines are off); the progress bar is on stderr
@@ -85,7 +99,7 @@ def test_compare_picture_labels_before_and_after_and_draws_the_comb():
         return (np.abs(body - colour).sum(-1) < 10).sum() > count
 
     assert has(PATH_COLOR) and has(TOOL_COLOR) and has(_MOVED_COLOR)
-    legend = image[3 * bar + 2 * size[1]:].astype(int)
+    legend = image[3 * bar + 2 * size[1] :].astype(int)
     for colour in (PATH_COLOR, TOOL_COLOR, _MOVED_COLOR):
         assert (np.abs(legend - colour).sum(-1) < 10).sum() > 100, colour
 

@@ -23,8 +23,15 @@ from hairbot.state.motion import MotionConfig
 
 STYLES = ("long_straight_middle", "pixie")
 TINY = {
-    "strands": 60, "vertices": 16, "worlds": 2, "strokes_per_world": 2, "segments": 3, "max_span": 3,
-    "settle_s": 0.1, "tool_path": "stroke", "voxel_points": 20000,
+    "strands": 60,
+    "vertices": 16,
+    "worlds": 2,
+    "strokes_per_world": 2,
+    "segments": 3,
+    "max_span": 3,
+    "settle_s": 0.1,
+    "tool_path": "stroke",
+    "voxel_points": 20000,
     "sim": {"dt": 0.02, "substeps": 2, "stretch_iterations": 4, "bending_iterations": 2, "twist_iterations": 2},
     "sampler": {"length_m": [0.03, 0.05], "speed_m_s": [0.1, 0.14], "approach_m": 0.015, "poses": 8},
 }
@@ -69,8 +76,10 @@ def test_transition_items_hold_state_motion_and_next_state(root):
     np.testing.assert_allclose(item["key_tips"].numpy(), shard.read("transitions/key_tips", row), atol=1e-6)
     after = int(shard.read("transitions/after", row))
     np.testing.assert_array_equal(item["next_occupancy"].numpy(), shard.read("states/occupancy", after))
-    np.testing.assert_allclose(item["next_strands"].numpy(),
-                               shard.read("hair/rest") + shard.read("states/displacement", after).astype(np.float32))
+    np.testing.assert_allclose(
+        item["next_strands"].numpy(),
+        shard.read("hair/rest") + shard.read("states/displacement", after).astype(np.float32),
+    )
     np.testing.assert_array_equal(item["strands"][:, :2], item["next_strands"][:, :2])  # roots are pinned
     # The motion map's valid voxels surround the key poses' centre lines (distance in [0, 1]).
     valid = item["motion"][..., 1] > 0

@@ -33,8 +33,15 @@ from hairbot.stroke import Stroke
 REPO = Path(__file__).resolve().parents[2]
 STYLES = ("long_straight_middle", "pixie")
 TINY = {  # 2 styles x 4 strokes in 2 worlds x 2 strokes in a row; a fast, coarse solver
-    "strands": 60, "vertices": 16, "worlds": 2, "strokes_per_world": 2, "segments": 3, "max_span": 3,
-    "settle_s": 0.1, "tool_path": "stroke", "voxel_points": 20000,
+    "strands": 60,
+    "vertices": 16,
+    "worlds": 2,
+    "strokes_per_world": 2,
+    "segments": 3,
+    "max_span": 3,
+    "settle_s": 0.1,
+    "tool_path": "stroke",
+    "voxel_points": 20000,
     "sim": {"dt": 0.02, "substeps": 2, "stretch_iterations": 4, "bending_iterations": 2, "twist_iterations": 2},
     "sampler": {"length_m": [0.03, 0.05], "speed_m_s": [0.1, 0.14], "approach_m": 0.015, "poses": 8},
 }
@@ -50,8 +57,23 @@ def clean(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("clean")
     config = root.parent / "tiny.json"
     config.write_text(json.dumps(TINY))
-    code = cli(["data", "generate", "--preset", "cpu-small", "--styles", ",".join(STYLES), "--motions", "4",
-                "--out", str(root / "ds"), "--config", str(config), "--no-progress"])
+    code = cli(
+        [
+            "data",
+            "generate",
+            "--preset",
+            "cpu-small",
+            "--styles",
+            ",".join(STYLES),
+            "--motions",
+            "4",
+            "--out",
+            str(root / "ds"),
+            "--config",
+            str(config),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     return root / "ds"
 
@@ -86,7 +108,8 @@ def test_transitions_have_the_recorded_shapes(clean):
         assert shard.read("transitions/key_tips").shape == (T, 16, 3)
         assert shard.read("tool/tip").shape[0] == 2
         assert len(shard.attrs["strokes"]) == E and shard.attrs["unit"]["split"] == (
-            "train" if name.startswith("long") else "unseen")
+            "train" if name.startswith("long") else "unseen"
+        )
         reason = shard.read("transitions/reason")
         assert stats["transitions"] == int((reason == 0).sum()) > 0
         assert sum(stats["filtered"].values()) == T - stats["transitions"]
@@ -95,7 +118,7 @@ def test_transitions_have_the_recorded_shapes(clean):
         step, world = shard.read("states/step"), shard.read("states/world")
         assert (step[before] == shard.read("transitions/step_start")).all()
         assert (step[after] == shard.read("transitions/step_stop")).all()
-        assert ((world[after] == shard.read("transitions/world"))).all()
+        assert (world[after] == shard.read("transitions/world")).all()
         assert shard.read("states/valid").all()
         occ = shard.read("states/occupancy")
         assert occ.reshape(M, -1).any(axis=1).all()
@@ -145,8 +168,9 @@ def test_filters_remove_a_planted_diverged_and_a_planted_no_contact_stroke(tmp_p
         return s
 
     plan_unit, plans = simulate.plan_unit, []
-    monkeypatch.setattr(simulate, "plan_unit",
-                        lambda strokes, config: plans.append(plan_unit(strokes, config)) or plans[-1])
+    monkeypatch.setattr(
+        simulate, "plan_unit", lambda strokes, config: plans.append(plan_unit(strokes, config)) or plans[-1]
+    )
     step = HairSolver.step
 
     def poisoned(self):  # the world without the lifted stroke blows up at step 5
@@ -186,8 +210,26 @@ def test_pausing_the_worlds_that_finished_changes_no_byte_of_the_dataset(clean, 
     monkeypatch.setattr(HairSolver, "set_paused", lambda self, paused: asked.append(np.array(paused)))
     config = tmp_path / "tiny.json"
     config.write_text(json.dumps(TINY))
-    assert cli(["data", "generate", "--preset", "cpu-small", "--styles", ",".join(STYLES), "--motions", "4",
-                "--out", str(tmp_path / "ds"), "--config", str(config), "--no-progress"]) == 0
+    assert (
+        cli(
+            [
+                "data",
+                "generate",
+                "--preset",
+                "cpu-small",
+                "--styles",
+                ",".join(STYLES),
+                "--motions",
+                "4",
+                "--out",
+                str(tmp_path / "ds"),
+                "--config",
+                str(config),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert any(a.any() and not a.all() for a in asked), "one world should have finished before the other"
     same_shards(clean, tmp_path / "ds")
 
@@ -212,11 +254,30 @@ def test_resume_after_a_kill_gives_the_uninterrupted_dataset_byte_for_byte(clean
     root = tmp_path / "ds"
     config = tmp_path / "tiny.json"
     config.write_text(json.dumps(TINY))
-    args = ["data", "generate", "--preset", "cpu-small", "--styles", ",".join(STYLES), "--motions", "4",
-            "--out", str(root), "--config", str(config), "--no-progress"]
+    args = [
+        "data",
+        "generate",
+        "--preset",
+        "cpu-small",
+        "--styles",
+        ",".join(STYLES),
+        "--motions",
+        "4",
+        "--out",
+        str(root),
+        "--config",
+        str(config),
+        "--no-progress",
+    ]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(KILL), *args], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(KILL), *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == -9, proc.stderr[-2000:]
     assert list(complete_shards(root)) == ["long_straight_middle-0000"]
     assert [p.name for p in (root / "shards").glob(".pixie-0000.tmp-*")], "the kill should leave a temporary"
@@ -232,8 +293,13 @@ def test_pipelined_units_equal_the_sequential_run(clean, tmp_path):
     """Sampling the next unit, checking and voxelizing the recorded states and writing the last unit in threads
     (the GPU default) changes no byte."""
     summary = generate_dataset(tiny(), tmp_path, progress=False, pipelined=True)
-    assert summary["units_done"] == 2 and set(summary["stage_s"]) == {"sample", "simulate", "record", "voxelize",
-                                                                       "write"}
+    assert summary["units_done"] == 2 and set(summary["stage_s"]) == {
+        "sample",
+        "simulate",
+        "record",
+        "voxelize",
+        "write",
+    }
     same_shards(clean, tmp_path)
 
 
@@ -252,20 +318,46 @@ def test_replaying_a_world_alone_reproduces_its_recorded_checks(clean, tmp_path)
     head penetration equal the shard's to the bit, and it saves the positions it is asked for."""
     unit, world = "pixie-0000", 1
     out, saved = tmp_path / "replay.json", tmp_path / "x.npz"
-    run = subprocess.run([sys.executable, str(REPO / "tools" / "replay_world.py"), str(clean), "--unit", unit,
-                          "--world", str(world), "--every", "0", "--save-at", "5", "--out", str(saved), "--json",
-                          str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "tools" / "replay_world.py"),
+            str(clean),
+            "--unit",
+            unit,
+            "--world",
+            str(world),
+            "--every",
+            "0",
+            "--save-at",
+            "5",
+            "--out",
+            str(saved),
+            "--json",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     replayed = json.loads(out.read_text())["states"]
     shard = Shard(complete_shards(clean)[unit])
     mine = np.nonzero(shard.read("states/world") == world)[0]
     assert [s["state"] for s in replayed] == mine.tolist() and len(mine) >= 2
     np.testing.assert_array_equal(np.float32([s["stretch"] for s in replayed]), shard.read("states/stretch")[mine])
-    np.testing.assert_array_equal(np.float32([s["penetration_m"] for s in replayed]),
-                                  shard.read("states/penetration_m")[mine])
+    np.testing.assert_array_equal(
+        np.float32([s["penetration_m"] for s in replayed]), shard.read("states/penetration_m")[mine]
+    )
     assert np.load(saved)["positions"].shape == shard.read("hair/rest").shape
-    bad = subprocess.run([sys.executable, str(REPO / "tools" / "replay_world.py"), str(clean), "--unit", "nope",
-                          "--world", "0"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [sys.executable, str(REPO / "tools" / "replay_world.py"), str(clean), "--unit", "nope", "--world", "0"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2 and "pixie-0000" in bad.stderr  # names the units it has
 
 
@@ -347,9 +439,27 @@ def test_bench_datagen_counts_what_it_kept_and_keeps_the_dataset_if_asked(tmp_pa
     from hairbot.assets import REPO_ROOT
 
     out, figures = tmp_path / "data", tmp_path / "bench.json"
-    command = [sys.executable, str(REPO_ROOT / "tools" / "bench_datagen.py"), "--strands", "60", "--vertices", "16",
-               "--worlds", "2", "--motions", "2", "--kinematic-only", "--styles", "long_straight_middle,pixie",
-               "--sim", '{"gravity_threshold": 0.007}', "--out", str(out), "--json", str(figures)]
+    command = [
+        sys.executable,
+        str(REPO_ROOT / "tools" / "bench_datagen.py"),
+        "--strands",
+        "60",
+        "--vertices",
+        "16",
+        "--worlds",
+        "2",
+        "--motions",
+        "2",
+        "--kinematic-only",
+        "--styles",
+        "long_straight_middle,pixie",
+        "--sim",
+        '{"gravity_threshold": 0.007}',
+        "--out",
+        str(out),
+        "--json",
+        str(figures),
+    ]
     run = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     bench = json.loads(figures.read_text())
@@ -368,9 +478,28 @@ def test_profile_rollout_times_every_step_of_the_unit_and_the_kernels_where_aske
     from hairbot.assets import REPO_ROOT
 
     figures = tmp_path / "profile.json"
-    run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "profile_rollout.py"), "--strands", "60",
-                          "--vertices", "16", "--worlds", "2", "--kinematic-only", "--at", "30", "--every", "20",
-                          "--json", str(figures)], capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO_ROOT / "tools" / "profile_rollout.py"),
+            "--strands",
+            "60",
+            "--vertices",
+            "16",
+            "--worlds",
+            "2",
+            "--kinematic-only",
+            "--at",
+            "30",
+            "--every",
+            "20",
+            "--json",
+            str(figures),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     profile = json.loads(figures.read_text())
     spans = [tuple(r["steps"]) for r in profile["timeline"]]

@@ -161,20 +161,27 @@ def test_impossible_settings_fail_with_the_rejection_counts(hair):
 
 
 def test_unreachable_stroke_is_rejected_with_its_reason():
-    far = Stroke(tips=np.array([[0.0, 2.0, 0.2], [0.0, 2.1, 0.2]]), axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]),
-                 duration_s=1.0)
+    far = Stroke(
+        tips=np.array([[0.0, 2.0, 0.2], [0.0, 2.1, 0.2]]), axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]), duration_s=1.0
+    )
     with pytest.raises(StrokeRejected) as info:
         check_stroke(far)
     assert info.value.reason == "unreachable"
-    inside = Stroke(tips=np.array([CRANIUM_CENTER, CRANIUM_CENTER + [0.0, 0.01, 0.0]]),
-                    axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]), duration_s=1.0)
+    inside = Stroke(
+        tips=np.array([CRANIUM_CENTER, CRANIUM_CENTER + [0.0, 0.01, 0.0]]),
+        axes=np.array([[0, 0, 1.0], [0, 0, 1.0]]),
+        duration_s=1.0,
+    )
     with pytest.raises(StrokeRejected):
         check_stroke(inside)
 
 
 def test_config_errors_say_expected_and_got():
-    with pytest.raises(ConfigError, match=r"StrokeSamplerConfig.speed_m_s: expected \(low, high\) with 0.001 <= low "
-                                          r"<= high <= 0.15, got \(0.1, 0.3\)"):
+    with pytest.raises(
+        ConfigError,
+        match=r"StrokeSamplerConfig.speed_m_s: expected \(low, high\) with 0.001 <= low "
+        r"<= high <= 0.15, got \(0.1, 0.3\)",
+    ):
         StrokeSamplerConfig(speed_m_s=(0.1, 0.3)).validate()
     with pytest.raises(ConfigError, match="allowed_regions"):
         StrokeSamplerConfig(allowed_regions=("HAT",)).validate()

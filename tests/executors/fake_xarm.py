@@ -67,8 +67,9 @@ class FakeXArm:
         return code
 
     def set_servo_angle(self, servo_id=None, angle=None, speed=None, mvacc=None, is_radian=None, wait=False):
-        return self._record("set_servo_angle", angle=list(angle), speed=speed, mvacc=mvacc, is_radian=is_radian,
-                            wait=wait)
+        return self._record(
+            "set_servo_angle", angle=list(angle), speed=speed, mvacc=mvacc, is_radian=is_radian, wait=wait
+        )
 
     def names(self):
         return [c[0] for c in self.calls]

@@ -18,7 +18,7 @@ from hairbot.executors import (
     XArmExecutor,
 )
 from hairbot.robot.plan import plan_stroke
-from hairbot.robot.safety import SafetyReport, _check
+from hairbot.robot.safety import SafetyReport, make_check
 from hairbot.robot.timing import JointTrajectory
 from hairbot.stroke import Stroke
 from tests.executors.fake_xarm import FakeClock, FakeXArm
@@ -52,8 +52,15 @@ def test_xarm_call_sequence_and_units(checked):
     assert result.completed, result.aborted_reason
     T = len(checked.t)
     names = fake.names()
-    assert names[:7] == ["connect", "clean_error", "clean_warn", "motion_enable", "set_mode", "set_state",
-                         "get_servo_angle"]
+    assert names[:7] == [
+        "connect",
+        "clean_error",
+        "clean_warn",
+        "motion_enable",
+        "set_mode",
+        "set_state",
+        "get_servo_angle",
+    ]
     assert fake.calls[3][2] == {"enable": True}
     assert fake.calls[4][1] == (1,) and fake.calls[5][1] == (0,)  # servo mode, motion state
     assert fake.calls[6][2] == {"is_radian": True}
@@ -76,9 +83,17 @@ def test_xarm_aborts_on_an_error_code_and_goes_to_the_safe_pose(checked):
     assert "set_servo_angle_j returned code 9 at sample 10" in result.aborted_reason
     names = fake.names()
     assert names.count("set_servo_angle_j") == 11  # the failing call, then no more
-    after = names[names.index("set_servo_angle_j") + 11:]
-    assert after == ["set_state", "clean_error", "clean_warn", "motion_enable", "set_mode", "set_state",
-                     "set_servo_angle", "disconnect"]
+    after = names[names.index("set_servo_angle_j") + 11 :]
+    assert after == [
+        "set_state",
+        "clean_error",
+        "clean_warn",
+        "motion_enable",
+        "set_mode",
+        "set_state",
+        "set_servo_angle",
+        "disconnect",
+    ]
     stop = fake.calls[names.index("set_servo_angle_j") + 11]
     assert stop[1] == (4,)  # stop state first
     move = fake.calls[-2]
@@ -130,14 +145,17 @@ def test_xarm_refuses_when_the_arm_is_not_at_the_start(checked):
 def test_executors_refuse_unchecked_or_failed_trajectories(checked):
     fake = FakeXArm(angles_rad=checked.q[0])
     ex = XArmExecutor(sdk=fake)
-    failed = dataclasses.replace(checked, report=SafetyReport(
-        checks=checked.report.checks + [_check("eye_keepout", 0.01, 0.048, "m", "min", 5)]))
+    failed = dataclasses.replace(
+        checked,
+        report=SafetyReport(checks=checked.report.checks + [make_check("eye_keepout", 0.01, 0.048, "m", "min", 5)]),
+    )
     with pytest.raises(SafetyViolation) as info:
         ex.execute(failed)
     assert info.value.rule == "eye_keepout" and info.value.sample == 5
     tr = checked.trajectory
-    writable = JointTrajectory(t=tr.t.copy(), q=tr.q.copy(), qd=tr.qd.copy(), qdd=tr.qdd.copy(), rate_hz=tr.rate_hz,
-                               segments=tr.segments)
+    writable = JointTrajectory(
+        t=tr.t.copy(), q=tr.q.copy(), qd=tr.qd.copy(), qdd=tr.qdd.copy(), rate_hz=tr.rate_hz, segments=tr.segments
+    )
     with pytest.raises(ExecutionError, match="read-only"):
         ex.execute(dataclasses.replace(checked, trajectory=writable))
     with pytest.raises(ExecutionError):
@@ -176,5 +194,5 @@ def test_xarm_sdk_exception_aborts_and_ctrl_c_stops(checked):
     names = fake.names()
     last_servo = len(names) - 1 - names[::-1].index("set_servo_angle_j")
     assert names.count("set_servo_angle_j") == 3  # the 4th call raised
-    assert names[last_servo + 1:] == ["set_state", "disconnect"]  # stopped where it was, no automatic move
+    assert names[last_servo + 1 :] == ["set_state", "disconnect"]  # stopped where it was, no automatic move
     assert fake.calls[-2][1] == (4,)

@@ -91,9 +91,7 @@ def test_our_hair_writer_follows_the_format(tmp_path):
     assert len(data) == 128 + 6 + 180
 
 
-@pytest.mark.parametrize(
-    "segments, thickness, transparency, color", list(itertools.product([False, True], repeat=4))
-)
+@pytest.mark.parametrize("segments, thickness, transparency, color", list(itertools.product([False, True], repeat=4)))
 def test_hair_reads_every_array_combination(tmp_path, segments, thickness, transparency, color):
     flags = 2 | segments * 1 | thickness * 4 | transparency * 8 | color * 16
     rng = np.random.default_rng(flags)
@@ -171,8 +169,10 @@ CORRUPTIONS = {
         "wrong magic": (lambda d: b"HIAR" + d[4:], "wrong magic"),
         "NaN": (lambda d: with_nan(".hair", d), "non-finite"),
         "hair count": (lambda d: d[:4] + struct.pack("<I", 6) + d[8:], "inconsistent counts"),
-        "10 hairs": (lambda d: d[:4] + struct.pack("<I", 10) + d[8:142] + np.full(3, 8, "<u2").tobytes() + d[142:],
-                     "header says 10 hairs and 63 points, its segments array gives 90 points"),
+        "10 hairs": (
+            lambda d: d[:4] + struct.pack("<I", 10) + d[8:142] + np.full(3, 8, "<u2").tobytes() + d[142:],
+            "header says 10 hairs and 63 points, its segments array gives 90 points",
+        ),
         "segments sum": (lambda d: d[:128] + struct.pack("<H", 3) + d[130:], "inconsistent counts"),
         "trailing bytes": (lambda d: d + b"\0" * 12, "inconsistent counts"),
         "no points": (lambda d: d[:12] + struct.pack("<I", 1) + d[16:], "no points array"),
@@ -184,9 +184,7 @@ CORRUPTIONS = {
 }
 
 
-@pytest.mark.parametrize(
-    "suffix, case", [(s, c) for s, cases in CORRUPTIONS.items() for c in cases]
-)
+@pytest.mark.parametrize("suffix, case", [(s, c) for s, cases in CORRUPTIONS.items() for c in cases])
 def test_corrupt_files_raise_one_line_naming_the_file(tmp_path, suffix, case):
     corrupt, words = CORRUPTIONS[suffix][case]
     path = tmp_path / f"bad{suffix}"
@@ -206,8 +204,7 @@ def test_npz_with_nan_or_missing_keys_or_wrong_version_raises(tmp_path):
         "nan.npz": (dict(format_version=np.int64(1), positions=p, style=np.str_("x")), "strand 3 has non-finite"),
         "keys.npz": (dict(format_version=np.int64(1), positions=p), "missing keys ['style']"),
         "version.npz": (dict(format_version=np.int64(7), positions=p, style=np.str_("x")), "format_version"),
-        "dtype.npz": (dict(format_version=np.int64(1), positions=p.astype(np.float64), style=np.str_("x")),
-                      "float32"),
+        "dtype.npz": (dict(format_version=np.int64(1), positions=p.astype(np.float64), style=np.str_("x")), "float32"),
     }
     for name, (arrays, words) in cases.items():
         with open(tmp_path / name, "wb") as f:

@@ -236,6 +236,6 @@ def test_styles_command_lists_every_preset(capsys):
     assert main(["styles", "--list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     for name in STYLE_NAMES:
-        line = next(l for l in lines if l.startswith(name + " "))
+        line = next(row for row in lines if row.startswith(name + " "))
         assert style_split(name) in line
-    assert any("twist_gap" in l for l in lines)
+    assert any("twist_gap" in row for row in lines)

@@ -82,8 +82,10 @@ def test_views_differ_and_tile_with_labels():
                 assert np.mean(np.abs(images[a].astype(int) - images[b].astype(int))) > 5, (a, b)
     sheet = render_views(hair, views=("front", "side", "back"), size=SIZE, title="ponytail")
     assert sheet.shape == (250 + 24, 600, 3)
-    np.testing.assert_array_equal(render_views(hair.positions, views=("side",), size=SIZE)[30:],
-                                  render_views(hair, views=("side",), size=SIZE)[30:])  # arrays work too
+    np.testing.assert_array_equal(
+        render_views(hair.positions, views=("side",), size=SIZE)[30:],
+        render_views(hair, views=("side",), size=SIZE)[30:],
+    )  # arrays work too
     grid = tile([sheet, sheet, sheet], columns=2, gap=4)
     assert grid.shape == (2 * 274 + 3 * 4, 2 * 600 + 3 * 4, 3)
 
@@ -129,7 +131,22 @@ def test_save_png_round_trip(tmp_path):
 
 
 def test_styles_command_writes_a_contact_sheet(tmp_path):
-    assert main(["styles", "--out", str(tmp_path), "--strands", "60", "--vertices", "16",
-                 "--only", "ponytail", "bob_fringe"]) == 0
+    assert (
+        main(
+            [
+                "styles",
+                "--out",
+                str(tmp_path),
+                "--strands",
+                "60",
+                "--vertices",
+                "16",
+                "--only",
+                "ponytail",
+                "bob_fringe",
+            ]
+        )
+        == 0
+    )
     sheet = cv2.imread(str(tmp_path / "styles.png"))
     assert sheet is not None and sheet.shape[1] > 2 * 2 * 220  # two styles of two views side by side

@@ -50,7 +50,7 @@ def reachable_targets(robot: RobotModel, ik: StrokeIK, n: int, seed: int = 0):
 
 
 def test_reaches_reachable_targets_within_1mm_1deg(robot, ik):
-    for q_true, tip, axis in reachable_targets(robot, ik, 12):
+    for _q_true, tip, axis in reachable_targets(robot, ik, 12):
         res = ik.solve(uf850.HOME_Q, tip[None], axis[None], np.array([0.1]))
         q = res.q[0]
         tip_ik, axis_ik = tool_pose_head(robot, q)  # independent check through the DH formula
@@ -128,8 +128,9 @@ def test_joint_limits_hold_with_margin(ik):
 def test_interpolate_poses_bounds_steps_and_keeps_key_poses():
     stroke = Stroke.load(EXAMPLE)
     for smooth in (False, True):
-        tips, axes, key, tau = interpolate_poses(stroke.tips, stroke.axes, 0.004, math.radians(2.0),
-                                                 times=stroke.times, smooth=smooth)
+        tips, axes, key, tau = interpolate_poses(
+            stroke.tips, stroke.axes, 0.004, math.radians(2.0), times=stroke.times, smooth=smooth
+        )
         np.testing.assert_allclose(np.linalg.norm(axes, axis=1), 1.0, atol=1e-12)
         last = np.r_[np.flatnonzero(np.diff(key)), len(key) - 1]  # the last sub-target of each key = the key pose
         np.testing.assert_allclose(tips[last], stroke.tips, atol=1e-12)
@@ -143,8 +144,9 @@ def test_interpolate_poses_bounds_steps_and_keeps_key_poses():
 
 def test_stroke_tracking_is_continuous_and_accurate(robot, ik):
     stroke = Stroke.load(EXAMPLE)
-    tips, axes, key, tau = interpolate_poses(stroke.tips, stroke.axes, 0.01, math.radians(5), times=stroke.times,
-                                             smooth=True)
+    tips, axes, key, tau = interpolate_poses(
+        stroke.tips, stroke.axes, 0.01, math.radians(5), times=stroke.times, smooth=True
+    )
     res = ik.solve(uf850.HOME_Q, tips, axes, np.r_[0.1, np.diff(tau)], key)
     assert res.position_error_m.max() < 1e-3 and np.degrees(res.axis_error_rad.max()) < 1.0
     for q, tip, axis in zip(res.q, tips, axes):
@@ -163,8 +165,22 @@ def test_bench_script_runs_at_tiny_size(tmp_path):
     import sys
 
     out = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "bench_ik.py"), "--strokes", "2", "--repeat", "1",
-                           "--json", str(out)], capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(REPO_ROOT / "tools" / "bench_ik.py"),
+            "--strokes",
+            "2",
+            "--repeat",
+            "1",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO_ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     assert set(report["scenarios"]) == {"home", "chained", "stroke_only"}

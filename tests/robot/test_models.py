@@ -120,7 +120,9 @@ def test_forward_kinematics_mjcf_urdf_dh_agree(arm_model, pin_arm):
             T_mj[:3, 3] = d.xpos[b]
             for A, B in ((T_mj, T_pin[i]), (T_mj, T_dh[i]), (T_pin[i], T_dh[i])):
                 worst_pos = max(worst_pos, float(np.linalg.norm(A[:3, 3] - B[:3, 3])))
-                worst_rot = max(worst_rot, float(np.linalg.norm(Rotation.from_matrix(A[:3, :3].T @ B[:3, :3]).as_rotvec())))
+                worst_rot = max(
+                    worst_rot, float(np.linalg.norm(Rotation.from_matrix(A[:3, :3].T @ B[:3, :3]).as_rotvec()))
+                )
         np.testing.assert_allclose(d.site_xpos[site], T_dh[-1][:3, 3], atol=1e-9)
     assert worst_pos < 1e-4  # 0.1 mm
     assert math.degrees(worst_rot) < 0.01
@@ -176,11 +178,20 @@ def test_pinocchio_jacobian_matches_mujoco(arm_model, pin_arm):
 # ---------------------------------------------------------------------------------------------------------
 def test_combing_scene_is_up_to_date():
     assert combing_scene_path().read_text() == combing_scene_xml(), (
-        "scenes/combing.xml is stale: run `python -m hairbot.robot.model --write-scene`")
+        "scenes/combing.xml is stale: run `python -m hairbot.robot.model --write-scene`"
+    )
 
 
-@pytest.mark.parametrize("path", [combing_scene_path(), uf850_mjcf_path(), models_dir() / "uf850" / "scene.xml",
-                                  comb_mjcf_path(), uf850_urdf_path()])
+@pytest.mark.parametrize(
+    "path",
+    [
+        combing_scene_path(),
+        uf850_mjcf_path(),
+        models_dir() / "uf850" / "scene.xml",
+        comb_mjcf_path(),
+        uf850_urdf_path(),
+    ],
+)
 def test_models_load_and_step_without_warnings(path):
     with capture_mujoco_warnings() as messages:
         m = mujoco.MjModel.from_xml_path(str(path))
@@ -213,8 +224,9 @@ def test_scene_frames_and_tool(robot):
     np.testing.assert_allclose(robot.T_world_head, layout.T_world_head(), atol=1e-9)
     np.testing.assert_allclose(robot.T_world_base, layout.T_world_base(), atol=1e-9)
     np.testing.assert_allclose(robot.T_head_base @ np.linalg.inv(robot.T_head_base), np.eye(4), atol=1e-12)
-    np.testing.assert_allclose(robot.T_head_base, np.linalg.inv(layout.T_world_head()) @ layout.T_world_base(),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        robot.T_head_base, np.linalg.inv(layout.T_world_head()) @ layout.T_world_base(), atol=1e-9
+    )
     m = robot.model
     for q in random_configurations(10, seed=5):
         T_flange = robot.site_pose_world(q, "attachment_site")

@@ -39,9 +39,22 @@ def eye_stroke() -> Stroke:
 def test_example_stroke_passes_every_rule(example):
     assert example.passed, "\n".join(example.report.lines())
     rules = {c.rule for c in example.report.checks}
-    assert {"eye_keepout", "face_keepout", "tool_speed_near_head", "workspace", "joint_position", "joint_velocity",
-            "joint_acceleration", "joint_jerk", "hair_force", "link_head_clearance", "table_clearance",
-            "tool_tip_in_head", "tool_shaft_clearance", "path_tracking"} <= rules
+    assert {
+        "eye_keepout",
+        "face_keepout",
+        "tool_speed_near_head",
+        "workspace",
+        "joint_position",
+        "joint_velocity",
+        "joint_acceleration",
+        "joint_jerk",
+        "hair_force",
+        "link_head_clearance",
+        "table_clearance",
+        "tool_tip_in_head",
+        "tool_shaft_clearance",
+        "path_tracking",
+    } <= rules
     eye = example.report.get("eye_keepout")
     # The reported value is the true minimum over the samples (recomputed here from the tool tips).
     tip_eye = np.linalg.norm(example.tool_tip_head[:, None] - EYE_CENTERS[None], axis=-1).min() - 0.004
@@ -57,7 +70,7 @@ def test_stroke_through_the_eye_keepout_is_rejected():
     assert eye.limit == pytest.approx(limit) and eye.value < limit
     # The sample named is where some point really is that close: the tool tip there is within the zone + the
     # tool's length, and the value matches the geometry recomputed at that sample.
-    geo = arm_geometry(checked_robot(), checked.q[eye.sample:eye.sample + 1])
+    geo = arm_geometry(checked_robot(), checked.q[eye.sample : eye.sample + 1])
     pts = np.concatenate([geo.points[0], geo.tip], axis=0)
     r = np.concatenate([geo.radius, [0.004]])
     d = (np.linalg.norm(pts[:, None] - EYE_CENTERS[None], axis=-1).min(axis=1) - r).min()
@@ -167,8 +180,13 @@ def test_head_distance_is_exact_near_and_a_lower_bound_far():
 
 def test_safety_config_validation():
     SafetyConfig().validate()
-    for bad in (dict(eye_margin_m=-0.01), dict(max_tool_speed_near_head_m_s=0.0), dict(max_joint_velocity_fraction=2),
-                dict(workspace_min_head=(0, 0, 0), workspace_max_head=(0, 1, 1)), dict(point_spacing_m=0.0)):
+    for bad in (
+        dict(eye_margin_m=-0.01),
+        dict(max_tool_speed_near_head_m_s=0.0),
+        dict(max_joint_velocity_fraction=2),
+        dict(workspace_min_head=(0, 0, 0), workspace_max_head=(0, 1, 1)),
+        dict(point_spacing_m=0.0),
+    ):
         with pytest.raises(ConfigError):
             SafetyConfig(**bad).validate()
 

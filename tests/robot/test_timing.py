@@ -157,7 +157,6 @@ def test_timing_config_validation():
             TimingConfig(**bad).validate()
 
 
-
 def test_stroke_corners_cut_where_the_path_turns():
     from hairbot.robot.plan import stroke_corners
 
@@ -177,7 +176,12 @@ def test_plan_config_validation_names_the_field():
     from hairbot.robot.plan import PlanConfig
 
     PlanConfig().validate()
-    for field, bad in (("approach_m", 0.0), ("approach_speed_m_s", 0.5), ("corner_deg", 0.0), ("corner_deg", 180.0),
-                       ("tracking_tolerance_m", float("nan"))):
+    for field, bad in (
+        ("approach_m", 0.0),
+        ("approach_speed_m_s", 0.5),
+        ("corner_deg", 0.0),
+        ("corner_deg", 180.0),
+        ("tracking_tolerance_m", float("nan")),
+    ):
         with pytest.raises(ConfigError, match=f"PlanConfig.{field}"):
             PlanConfig(**{field: bad}).validate()

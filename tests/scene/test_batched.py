@@ -19,8 +19,10 @@ def test_batched_worlds_match_the_single_scene():
     hair = make_hairstyle("short_crop", num_strands=40, num_vertices=12, seed=0)
     single = HairScene(hair)
     head = single.solver.head
-    strokes = [scalp_stroke(head, [0.55, 0.35, 1.0], [0.55, -0.35, 1.0], poses=4),
-               scalp_stroke(head, [-0.2, 0.4, 1.0], [0.3, -0.3, 1.0], poses=4)]
+    strokes = [
+        scalp_stroke(head, [0.55, 0.35, 1.0], [0.55, -0.35, 1.0], poses=4),
+        scalp_stroke(head, [-0.2, 0.4, 1.0], [0.3, -0.3, 1.0], poses=4),
+    ]
     plans = [plan_stroke(s, single.arm_qpos) for s in strokes]
     batched = BatchedHairScene(hair, 2, device="cpu")
     for k in range(150):

@@ -39,9 +39,18 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     from hairbot.sim import kernels
 
     @wp.kernel
-    def probe(xs: wp.array(dtype=wp.vec3), xp: wp.array(dtype=wp.vec3), tip0: wp.vec3, axis0: wp.vec3,
-              tip1: wp.vec3, axis1: wp.vec3, tool: kernels.ToolCollider, radius: float,
-              slack: wp.array(dtype=float), hit: wp.array(dtype=int)):
+    def probe(
+        xs: wp.array(dtype=wp.vec3),
+        xp: wp.array(dtype=wp.vec3),
+        tip0: wp.vec3,
+        axis0: wp.vec3,
+        tip1: wp.vec3,
+        axis1: wp.vec3,
+        tool: kernels.ToolCollider,
+        radius: float,
+        slack: wp.array(dtype=float),
+        hit: wp.array(dtype=int),
+    ):
         i = wp.tid()
         slack[i] = kernels.tool_slack(xs[i], tool, tip0, axis0, tip1, axis1, radius)
         _, _, _, h = kernels.tool_contact(xp[i], xs[i], tool, tip0, axis0, tip1, axis1, radius, i)
@@ -60,8 +69,23 @@ def test_comb_slack_never_skips_a_contact_the_full_test_finds():
     slack = wp.zeros(n, dtype=float, device="cpu")
     hit = wp.zeros(n, dtype=int, device="cpu")
     vec = lambda a: wp.vec3(*a.astype(np.float32))  # noqa: E731
-    wp.launch(probe, n, inputs=[wp.array(xs, dtype=wp.vec3, device="cpu"), wp.array(xp, dtype=wp.vec3, device="cpu"),
-                                vec(tip0), vec(axis0), vec(tip1), vec(axis1), tool, 0.005, slack, hit], device="cpu")
+    wp.launch(
+        probe,
+        n,
+        inputs=[
+            wp.array(xs, dtype=wp.vec3, device="cpu"),
+            wp.array(xp, dtype=wp.vec3, device="cpu"),
+            vec(tip0),
+            vec(axis0),
+            vec(tip1),
+            vec(axis1),
+            tool,
+            0.005,
+            slack,
+            hit,
+        ],
+        device="cpu",
+    )
     skip = np.linalg.norm(xp - xs, axis=1) < slack.numpy()
     hits = hit.numpy().astype(bool)
     assert skip.sum() > n // 4 and hits.sum() > 100  # both cases well represented
@@ -76,9 +100,19 @@ def test_comb_margins_never_skip_a_segment_the_full_test_corrects():
     from hairbot.sim import kernels
 
     @wp.kernel
-    def probe(xs: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), tip0: wp.vec3, axis0: wp.vec3,
-              tip1: wp.vec3, axis1: wp.vec3, tool: kernels.ToolCollider, radius: float,
-              inv_mass: wp.array(dtype=float), skip: wp.array(dtype=int), hit: wp.array(dtype=int)):
+    def probe(
+        xs: wp.array(dtype=wp.vec3),
+        x: wp.array(dtype=wp.vec3),
+        tip0: wp.vec3,
+        axis0: wp.vec3,
+        tip1: wp.vec3,
+        axis1: wp.vec3,
+        tool: kernels.ToolCollider,
+        radius: float,
+        inv_mass: wp.array(dtype=float),
+        skip: wp.array(dtype=int),
+        hit: wp.array(dtype=int),
+    ):
         k = wp.tid()
         i, j = 2 * k, 2 * k + 1
         mi = kernels.comb_margin(x[i], xs[i], kernels.tool_slack(xs[i], tool, tip0, axis0, tip1, axis1, radius))
@@ -101,17 +135,39 @@ def test_comb_margins_never_skip_a_segment_the_full_test_corrects():
     side = np.cross(axis1, rng.normal(size=(n // 2, 3)))
     side /= np.linalg.norm(side, axis=1, keepdims=True)
     along = np.cross(axis1, side)
-    middle = tip1 + axis1 * rng.uniform(0.0, tool.length, (n // 2, 1)) + side * rng.uniform(0.5, 2.0, (n // 2, 1)) * reach
-    passing = np.stack([middle - along * rng.uniform(0.002, 0.04, (n // 2, 1)),
-                        middle + along * rng.uniform(0.002, 0.04, (n // 2, 1))], axis=1)
+    middle = (
+        tip1 + axis1 * rng.uniform(0.0, tool.length, (n // 2, 1)) + side * rng.uniform(0.5, 2.0, (n // 2, 1)) * reach
+    )
+    passing = np.stack(
+        [
+            middle - along * rng.uniform(0.002, 0.04, (n // 2, 1)),
+            middle + along * rng.uniform(0.002, 0.04, (n // 2, 1)),
+        ],
+        axis=1,
+    )
     x = np.concatenate([ends, passing]).reshape(2 * n, 3)
     xs = x - rng.normal(0.0, 0.001, x.shape)  # where they started the substep
     skip = wp.zeros(n, dtype=int, device="cpu")
     hit = wp.zeros(n, dtype=int, device="cpu")
     vec = lambda a: wp.vec3(*a.astype(np.float32))  # noqa: E731
-    wp.launch(probe, n, inputs=[wp.array(xs, dtype=wp.vec3, device="cpu"), wp.array(x, dtype=wp.vec3, device="cpu"),
-                                vec(tip0), vec(axis0), vec(tip1), vec(axis1), tool, 0.005,
-                                wp.ones(2 * n, dtype=float, device="cpu"), skip, hit], device="cpu")
+    wp.launch(
+        probe,
+        n,
+        inputs=[
+            wp.array(xs, dtype=wp.vec3, device="cpu"),
+            wp.array(x, dtype=wp.vec3, device="cpu"),
+            vec(tip0),
+            vec(axis0),
+            vec(tip1),
+            vec(axis1),
+            tool,
+            0.005,
+            wp.ones(2 * n, dtype=float, device="cpu"),
+            skip,
+            hit,
+        ],
+        device="cpu",
+    )
     skips, hits = skip.numpy().astype(bool), hit.numpy().astype(bool)
     assert skips.sum() > n // 4 and hits.sum() > 100  # both cases well represented
     assert not (skips & hits).any()

@@ -29,14 +29,22 @@ def dense_contact_scene(worlds: int = 1) -> dict:
     inv_mass = np.ones(n, np.float32)
     inv_mass[::50] = 0.0
     shift = np.repeat(np.arange(worlds, dtype=np.float32), n)[:, None] * np.array([0.01, 0.0, 0.0], np.float32)
-    return {"x": np.tile(x, (worlds, 1)) + shift, "x_start": np.tile(x_start, (worlds, 1)) + shift,
-            "inv_mass": np.tile(inv_mass, worlds), "radius": radius, "friction": 0.1, "strands": strands,
-            "vertices": vertices,
-            "per_world": n, "worlds": worlds}
+    return {
+        "x": np.tile(x, (worlds, 1)) + shift,
+        "x_start": np.tile(x_start, (worlds, 1)) + shift,
+        "inv_mass": np.tile(inv_mass, worlds),
+        "radius": radius,
+        "friction": 0.1,
+        "strands": strands,
+        "vertices": vertices,
+        "per_world": n,
+        "worlds": worlds,
+    }
 
 
-def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_reach: int = 1,
-                             stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def inter_strand_corrections(
+    scene: dict, device: str, threads: int, cells_per_reach: int = 1, stride: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """One inter-strand contact pass of the solver's kernels over a scene: (summed corrections, counts)."""
     import warp as wp
 
@@ -44,9 +52,15 @@ def inter_strand_corrections(scene: dict, device: str, threads: int, cells_per_r
 
     arr = lambda a, dt=wp.vec3: wp.array(a, dtype=dt, device=device)  # noqa: E731
     x, inv_mass = arr(scene["x"]), arr(scene["inv_mass"], float)
-    grid = contacts.ContactGrid(scene["worlds"], scene["strands"], scene["vertices"], scene["radius"],
-                                wp.get_device(device), cells_per_reach,
-                                np.full(scene["worlds"] * scene["strands"], stride, np.int32))
+    grid = contacts.ContactGrid(
+        scene["worlds"],
+        scene["strands"],
+        scene["vertices"],
+        scene["radius"],
+        wp.get_device(device),
+        cells_per_reach,
+        np.full(scene["worlds"] * scene["strands"], stride, np.int32),
+    )
     grid.build(x, arr(scene["x_start"]), inv_mass)
     grid.collide(scene["radius"], scene["friction"], threads)
     n, particle = len(scene["x"]), grid.sorted.order.numpy()[: grid.count]  # sorted slot -> particle
@@ -150,9 +164,22 @@ def test_contact_corrections_move_the_vertices_between_contact_particles_by_thei
     slots = rng.permutation(len(x)).astype(np.int32)  # particle -> the slot holding its sums
     delta_in_slots, count_in_slots = np.zeros_like(delta), np.zeros_like(count)
     delta_in_slots[slots], count_in_slots[slots] = delta, count
-    wp.launch(contacts.apply_contact_deltas, len(x), device="cpu",
-              inputs=[out, arr(inv_mass, float), arr(delta_in_slots), arr(count_in_slots, float), arr(slots, int),
-                      0.5, arr(strides, int), awake, vertices])
+    wp.launch(
+        contacts.apply_contact_deltas,
+        len(x),
+        device="cpu",
+        inputs=[
+            out,
+            arr(inv_mass, float),
+            arr(delta_in_slots),
+            arr(count_in_slots, float),
+            arr(slots, int),
+            0.5,
+            arr(strides, int),
+            awake,
+            vertices,
+        ],
+    )
     averaged = np.where(count[:, None] > 0, delta * 0.5 / np.maximum(count, 1)[:, None], 0.0)
     expected = x.copy()
     for g, m in enumerate(strides):
@@ -177,8 +204,9 @@ def test_a_strand_swung_into_another_meets_it_as_when_every_particle_takes_part(
     pair = hair[[a, b]]
     closest, moved = {}, {}
     for spacing in (0.0, 0.85):
-        solver = HairSolver(pair, scheduled(gravity_mode="off", particle_radius=0.005, contact_spacing=spacing),
-                            device="cpu")
+        solver = HairSolver(
+            pair, scheduled(gravity_mode="off", particle_radius=0.005, contact_spacing=spacing), device="cpu"
+        )
         assert solver.contact_grid.strides.numpy().tolist() == ([1, 1] if spacing == 0 else [8, 8])
         state = solver.get_state()
         push = np.zeros_like(state.velocities)
@@ -261,8 +289,12 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     x = scene["x"].copy()
     x[5] = np.nan  # a diverged particle must not index a cell
     grid = contacts.ContactGrid(2, scene["strands"], scene["vertices"], 0.004, wp.get_device("cpu"))
-    grid.build(*(wp.array(a, dtype=dt, device="cpu") for a, dt in
-                 ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))))
+    grid.build(
+        *(
+            wp.array(a, dtype=dt, device="cpu")
+            for a, dt in ((x, wp.vec3), (scene["x_start"], wp.vec3), (scene["inv_mass"], float))
+        )
+    )
     s = grid.sorted
     order, tagged = s.order.numpy()[: len(x)], s.x.numpy()
     xs, code = tagged[:, :3], tagged[:, 3]
@@ -279,4 +311,4 @@ def test_contact_grid_sorts_each_world_by_cell_and_wraps_only_far_cells():
     world = order // scene["per_world"]
     slot = ((world * s.dim + cells[:, 2]) * s.dim + cells[:, 1]) * s.dim + cells[:, 0]
     for k in np.flatnonzero(end > start)[:200]:
-        assert np.all(slot[start[k]:end[k]] == k)
+        assert np.all(slot[start[k] : end[k]] == k)

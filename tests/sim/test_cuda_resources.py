@@ -41,5 +41,8 @@ def test_reads_registers_and_code_size_of_every_kernel(tmp_path):
 
 def test_a_package_stands_for_its_modules_that_hold_kernels():
     tool = load_tool()
-    assert tool.kernel_modules("hairbot.sim.kernels") == ["hairbot.sim.kernels.step", "hairbot.sim.kernels.strand_solve"]
+    assert tool.kernel_modules("hairbot.sim.kernels") == [
+        "hairbot.sim.kernels.step",
+        "hairbot.sim.kernels.strand_solve",
+    ]
     assert tool.kernel_modules("hairbot.sim.contacts") == ["hairbot.sim.contacts"]

@@ -37,8 +37,9 @@ def test_slow_strands_without_gravity_come_to_rest_and_falling_ones_do_not():
     nudge[:, 2:] = [0.0, 4e-4, 0.0]  # 0.4 mm/s: a neighbour's push, well under rest_speed
     speeds = {}
     for rest_speed in (SimConfig().rest_speed, 0.0):
-        cfg = SimConfig.preset("cpu-small").replace(gravity_mode="off", rest_speed=rest_speed,
-                                                    inter_strand_contacts=False)
+        cfg = SimConfig.preset("cpu-small").replace(
+            gravity_mode="off", rest_speed=rest_speed, inter_strand_contacts=False
+        )
         solver = HairSolver(hair, cfg, device="cpu")
         solver.set_state(dataclasses.replace(solver.get_state(), velocities=nudge[None]))
         moved = np.abs(run(solver, 3) - hair).max()

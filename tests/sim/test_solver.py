@@ -1,4 +1,5 @@
-"""Solver mechanics: input validation, divergence detection, determinism, batching, paused worlds, the moving head, the comb near the roots, options, CPU/CUDA agreement."""
+"""Solver mechanics: input validation, divergence detection, determinism, batching, paused worlds, the moving
+head, the comb near the roots, options, CPU/CUDA agreement."""
 
 from __future__ import annotations
 
@@ -182,8 +183,17 @@ def test_the_comb_still_combs_the_outer_half_of_a_strand_shorter_than_its_root_r
         solver.step()
         x = solver.positions()[0, 0]
         deflection.append(x[-1, 1] - strand[0, -1, 1])
-        assert checks.tool_penetration(x, tip, axis, cfg.tool_length, cfg.tool_radius + cfg.particle_radius,
-                                       passes_over=solver.comb_passes_over[0, 0]) < 1e-3
+        assert (
+            checks.tool_penetration(
+                x,
+                tip,
+                axis,
+                cfg.tool_length,
+                cfg.tool_radius + cfg.particle_radius,
+                passes_over=solver.comb_passes_over[0, 0],
+            )
+            < 1e-3
+        )
     assert max(deflection) > 0.008
     assert abs(deflection[-1]) < 1e-3
     np.testing.assert_array_equal(solver.positions()[0, 0, :2], strand[0, :2].astype(np.float32))
@@ -202,9 +212,12 @@ def test_a_comb_beside_the_clamped_root_does_not_lever_the_first_free_vertex():
 
 def test_solver_options_validate_and_the_old_keywords_still_map_onto_them():
     hair = spiky_hair(strands=6, vertices=6)
-    for field, value, expected in (("lanes_per_strand", 0, "None or in 1..1024"),
-                                   ("contact_cells_per_reach", 4, "None or in 1..3"),
-                                   ("contact_threads", 0, "None or >= 1"), ("use_graph", "yes", "None, True or False")):
+    for field, value, expected in (
+        ("lanes_per_strand", 0, "None or in 1..1024"),
+        ("contact_cells_per_reach", 4, "None or in 1..3"),
+        ("contact_threads", 0, "None or >= 1"),
+        ("use_graph", "yes", "None, True or False"),
+    ):
         with pytest.raises(ConfigError, match=f"SolverOptions.{field}: expected {expected}, got {value!r}"):
             SolverOptions(**{field: value}).validate()
     assert SolverOptions().validate() == SolverOptions()
@@ -266,8 +279,9 @@ def test_split_sweep_gives_the_fused_solve_bits_on_the_cpu():
 
 
 @pytest.mark.cuda
-@pytest.mark.parametrize("lanes, registers, split", [(None, None, False), (96, None, False), (None, 64, False),
-                                                     (None, None, True)])
+@pytest.mark.parametrize(
+    "lanes, registers, split", [(None, None, False), (96, None, False), (None, 64, False), (None, None, True)]
+)
 @pytest.mark.parametrize("gravity", ["always", "scheduled"])
 def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers, split, gravity):
     # 40 vertices: the default 32 lanes loop twice over a strand, 96 leave lanes idle; every barrier matters.
@@ -277,8 +291,9 @@ def test_cuda_strand_blocks_match_the_cpu_sweep_under_the_comb(lanes, registers,
     cfg = config() if gravity == "always" else scheduled()
     finals = []
     for device, lanes_per_strand, cap in (("cpu", None, None), ("cuda:0", lanes, registers)):
-        options = SolverOptions(lanes_per_strand=lanes_per_strand, solve_registers=cap,
-                                split_sweep=split and device != "cpu")
+        options = SolverOptions(
+            lanes_per_strand=lanes_per_strand, solve_registers=cap, split_sweep=split and device != "cpu"
+        )
         solver = HairSolver(hair, cfg, device=device, options=options)
         comb_sweep(solver, hair, 40)
         finals.append(solver.positions())
@@ -297,8 +312,9 @@ def test_pose_conversion_round_trips_including_half_turns():
     from hairbot.sim.frames import matrix, pose7
 
     rots = Rotation.random(50, random_state=0).as_matrix()
-    half_turns = Rotation.from_rotvec(np.pi * np.array([[1, -1, 0], [0, 1, 1], [1, 0, 0]]) / np.array(
-        [[np.sqrt(2)], [np.sqrt(2)], [1.0]])).as_matrix()
+    half_turns = Rotation.from_rotvec(
+        np.pi * np.array([[1, -1, 0], [0, 1, 1], [1, 0, 0]]) / np.array([[np.sqrt(2)], [np.sqrt(2)], [1.0]])
+    ).as_matrix()
     T = np.tile(np.eye(4), (53, 1, 1))
     T[:, :3, :3] = np.concatenate([rots, half_turns])
     T[:, :3, 3] = np.random.default_rng(0).normal(size=(53, 3))

@@ -64,8 +64,11 @@ def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
     # circles the head, knocking others.
     hair = demo_hair("paper", None, 300, 100)
     result = {}
-    for label, changes in (("neither", {"roots_slip_under_comb": False, "max_speed": 0.0}),
-                           ("roots slip, no bound", {"max_speed": 0.0}), ("default", {})):
+    for label, changes in (
+        ("neither", {"roots_slip_under_comb": False, "max_speed": 0.0}),
+        ("roots slip, no bound", {"max_speed": 0.0}),
+        ("default", {}),
+    ):
         cfg = SimConfig.preset("paper").replace(**changes)
         solver = HairSolver(hair.positions[None], cfg, twist_gap=hair.twist_gap, device="cpu")
         stroke = demo_stroke(solver.head)

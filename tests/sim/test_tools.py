@@ -21,9 +21,25 @@ def test_bench_sim_runs_at_tiny_size_with_a_per_kernel_breakdown(tmp_path):
     from hairbot.assets import REPO_ROOT
 
     out = tmp_path / "bench.json"
-    run = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "bench_sim.py"), "--strands", "60", "--vertices",
-                          "16", "--steps", "2", "--from-step", "120", "--json", str(out)], capture_output=True,
-                         text=True, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO_ROOT / "tools" / "bench_sim.py"),
+            "--strands",
+            "60",
+            "--vertices",
+            "16",
+            "--steps",
+            "2",
+            "--from-step",
+            "120",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     row = json.loads(out.read_text())["rows"][0]
     assert row["steps_per_s"] > 0 and 0 < row["comb_in_hair_from_step"] < 120 and row["timed_from_step"] == 121

@@ -27,8 +27,9 @@ def centre(i: int, j: int, k: int) -> np.ndarray:
 
 
 def test_key_poses_are_uniform_in_time():
-    stroke = Stroke(tips=np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0.3, 0]]), axes=np.tile([0, 0, 1.0], (3, 1)),
-                    duration_s=2.0)
+    stroke = Stroke(
+        tips=np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0.3, 0]]), axes=np.tile([0, 0, 1.0], (3, 1)), duration_s=2.0
+    )
     tips, axes = key_poses(stroke, 5)
     # Arc length 0.4 m: poses every 0.1 m of path.
     np.testing.assert_allclose(tips, [[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0.1, 0.2, 0], [0.1, 0.3, 0]], atol=1e-12)
@@ -75,8 +76,10 @@ def test_matches_dense_reference_on_random_poses():
 
 def test_stroke_api_batches_and_matches_poses():
     tips = np.stack([np.linspace(-0.04, 0.04, 6), np.zeros(6), np.linspace(0.03, -0.02, 6)], 1)
-    strokes = [Stroke.from_tips(tips, np.tile([0.0, -1.0, 0.4], (6, 1))),
-               Stroke.from_tips(tips[::-1] * 0.5, np.tile([1.0, 0.0, 0.0], (6, 1)))]
+    strokes = [
+        Stroke.from_tips(tips, np.tile([0.0, -1.0, 0.4], (6, 1))),
+        Stroke.from_tips(tips[::-1] * 0.5, np.tile([1.0, 0.0, 0.0], (6, 1))),
+    ]
     config = MotionConfig(num_poses=8, tool_length_m=0.06)
     grid = GridConfig(shape=(20, 20, 24), voxel_m=0.005, origin_m=(-0.05, -0.05, -0.06))
     batch = motion_map(strokes, grid, config)
@@ -85,8 +88,9 @@ def test_stroke_api_batches_and_matches_poses():
         single = motion_map(stroke, grid, config)
         torch.testing.assert_close(batch[b], single)
         t, a = key_poses(stroke, 8)
-        torch.testing.assert_close(motion_map_from_poses(torch.tensor(t[None]), torch.tensor(a[None]), grid, config)[0],
-                                   single)
+        torch.testing.assert_close(
+            motion_map_from_poses(torch.tensor(t[None]), torch.tensor(a[None]), grid, config)[0], single
+        )
     half = motion_map(strokes, grid, config, dtype=torch.float16)
     torch.testing.assert_close(half.float(), batch, atol=1e-3, rtol=1e-3)
 
@@ -134,5 +138,9 @@ def test_cuda_matches_cpu():
     torch.testing.assert_close(gpu.cpu(), cpu, atol=1e-5, rtol=0)
     rng_points = rng.uniform(-0.3, 0.3, (5_000, 3))
     stroke = Stroke(tips=rng.uniform(-0.1, 0.1, (6, 3)), axes=np.tile([0.0, 0.6, 0.8], (6, 1)), duration_s=1.0)
-    np.testing.assert_allclose(distance_to_tool_path(rng_points, stroke, device="cuda"),
-                               distance_to_tool_path(rng_points, stroke), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        distance_to_tool_path(rng_points, stroke, device="cuda"),
+        distance_to_tool_path(rng_points, stroke),
+        rtol=0,
+        atol=1e-12,
+    )

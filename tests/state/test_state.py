@@ -53,8 +53,11 @@ def comb(direction, count: int = 9, spacing: float = 0.008, length: float = 0.09
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(d, e1)
     side = int(np.sqrt(count))
-    offsets = [(i - (side - 1) / 2) * spacing * e1 + (j - (side - 1) / 2) * spacing * e2
-               for i in range(side) for j in range(side)]
+    offsets = [
+        (i - (side - 1) / 2) * spacing * e1 + (j - (side - 1) / 2) * spacing * e2
+        for i in range(side)
+        for j in range(side)
+    ]
     s = np.linspace(-length / 2, length / 2, n)
     return np.stack([o + s[:, None] * d for o in offsets]).astype(np.float32)
 
@@ -297,8 +300,7 @@ def test_segments_of_parallel_strands_are_straight_and_aligned(direction):
     strands = comb(direction, count=16, spacing=0.006, length=0.12)
     state = voxelize_strands(strands, grid=SMALL, num_points=None)
     config = SegmentConfig(num_seeds=64, step_m=0.005, max_steps=4)
-    for segments in (trace_segments(state, config),
-                     trace_point_segments(*strands_to_points(strands, 0.002), config)):
+    for segments in (trace_segments(state, config), trace_point_segments(*strands_to_points(strands, 0.002), config)):
         lines = segments.to_polylines()
         assert len(lines) == 64
         full = [p for p in lines if len(p) == config.num_vertices]

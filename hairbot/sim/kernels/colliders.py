@@ -167,8 +167,9 @@ def tool_contact(
 
 
 @wp.func
-def tool_slack(xs: wp.vec3, tool: ToolCollider, tip0: wp.vec3, axis0: wp.vec3, tip1: wp.vec3, axis1: wp.vec3,
-               radius: float) -> float:
+def tool_slack(
+    xs: wp.vec3, tool: ToolCollider, tip0: wp.vec3, axis0: wp.vec3, tip1: wp.vec3, axis1: wp.vec3, radius: float
+) -> float:
     """How far a particle may move from its substep-start position xs without `tool_contact` finding a hit
     (negative: no such guarantee). That test follows the path from xs carried along with the comb to the
     particle's position, in the comb's end frame; every point of it lies within max(carried distance, moved

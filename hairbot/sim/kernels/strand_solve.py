@@ -138,8 +138,9 @@ def follow_the_leader(
                 cur = target
                 hn, hd = head_contact(cur, xs, head, pose, p)
                 if hd > 0.0:
-                    record_contact(rec, p, hn, hd, head_velocity(cur, pose, pose_prev, inv_dt), head.friction,
-                                   CONTACT_HEAD)
+                    record_contact(
+                        rec, p, hn, hd, head_velocity(cur, pose, pose_prev, inv_dt), head.friction, CONTACT_HEAD
+                    )
                     cur = cur + hn * hd
                 if wp.abs(wp.length(cur - prev) - rest) > rest * slip_stretch:
                     cur = at_length(prev, cur, rest)
@@ -158,8 +159,9 @@ def follow_the_leader(
 
 
 @functools.cache
-def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int | None = None,
-                  split_sweep: bool = False) -> wp.Kernel:
+def solve_strands(
+    num_vertices: int, fast_math: bool = False, max_registers: int | None = None, split_sweep: bool = False
+) -> wp.Kernel:
     """The per-strand solve kernel for strands of `num_vertices` (tile shapes are compile-time constants).
 
     `fast_math` (the solver sets it on CUDA) compiles approximate division and square root, for speed. The
@@ -173,15 +175,17 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
     M = STRAND_SHARED_FLOATS * N
 
     @wp.func_native(SHARED_VEC3_VIEW)
-    def vec3_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int
-                  ) -> wp.array(dtype=wp.vec3): ...
+    def vec3_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int) -> wp.array(dtype=wp.vec3): ...
 
     @wp.func_native(SHARED_FLOAT_VIEW)
-    def float_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int
-                   ) -> wp.array(dtype=float): ...
+    def float_view(t: wp.tile(dtype=float, shape=(M,)), first: int, n: int) -> wp.array(dtype=float): ...
 
-    @wp.kernel(module="unique", enable_backward=False, module_options={"fast_math": fast_math},
-               cuda_max_registers=max_registers)
+    @wp.kernel(
+        module="unique",
+        enable_backward=False,
+        module_options={"fast_math": fast_math},
+        cuda_max_registers=max_registers,
+    )
     def solve_strands(
         x: wp.array(dtype=wp.vec3),
         x_start: wp.array(dtype=wp.vec3),
@@ -262,26 +266,59 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
         for it in range(iterations):
             if it < params.bending_iterations:
                 for color in range(3):
-                    angle_phase(x_s, inv_mass_s, rest_bend_s, lam_bend, 1, params.alpha_bend, params.relax, color,
-                                lane, lanes, N)
+                    angle_phase(
+                        x_s,
+                        inv_mass_s,
+                        rest_bend_s,
+                        lam_bend,
+                        1,
+                        params.alpha_bend,
+                        params.relax,
+                        color,
+                        lane,
+                        lanes,
+                        N,
+                    )
                     strand_barrier()
             if it < params.twist_iterations:
                 for color in range(3):
-                    angle_phase(x_s, inv_mass_s, rest_twist_s, lam_twist, gap, params.alpha_twist, params.relax,
-                                color, lane, lanes, N)
+                    angle_phase(
+                        x_s,
+                        inv_mass_s,
+                        rest_twist_s,
+                        lam_twist,
+                        gap,
+                        params.alpha_twist,
+                        params.relax,
+                        color,
+                        lane,
+                        lanes,
+                        N,
+                    )
                     strand_barrier()
             if it < params.stretch_iterations:  # last: the strand leaves each iteration near its length
                 for color in range(2):
-                    stretch_phase(x_s, inv_mass_s, rest_length_s, lam_stretch, params.alpha_stretch, params.relax,
-                                  color, lane, lanes, N)
+                    stretch_phase(
+                        x_s,
+                        inv_mass_s,
+                        rest_length_s,
+                        lam_stretch,
+                        params.alpha_stretch,
+                        params.relax,
+                        color,
+                        lane,
+                        lanes,
+                        N,
+                    )
                     strand_barrier()
             for i in range(lane, N, lanes):  # head and comb contacts of every free particle
                 p = base + i
                 if inv_mass_s[i] != 0.0:
                     collide_head(x_s, x_start_s, i, head, pose, pose_prev, inv_dt, rec, p)
                     if active and tool.touches[p] != 0:
-                        collide_tool_particle(x_s, x_start_s, i, tool, tip0, axis0, tip1, axis1, params.radius,
-                                              inv_dt, rec, p)
+                        collide_tool_particle(
+                            x_s, x_start_s, i, tool, tip0, axis0, tip1, axis1, params.radius, inv_dt, rec, p
+                        )
                 if active:
                     margin_s[i] = comb_margin(x_s[i], x_start_s[i], tool.slack[p])
             strand_barrier()
@@ -289,7 +326,8 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
                 for color in range(2):
                     for i in range(color + 2 * lane, N - 1, 2 * lanes):
                         if tool.touches[base + i + 1] != 0 and not segment_clear_of_comb(
-                                margin_s[i], margin_s[i + 1], wp.length(x_s[i + 1] - x_s[i])):
+                            margin_s[i], margin_s[i + 1], wp.length(x_s[i + 1] - x_s[i])
+                        ):
                             if collide_tool_segment(x_s, inv_mass_s, i, i + 1, tool, tip1, axis1, params.radius):
                                 margin_s[i] = -1.0  # moved: the next colour's segments through them test
                                 margin_s[i + 1] = -1.0
@@ -300,14 +338,48 @@ def solve_strands(num_vertices: int, fast_math: bool = False, max_registers: int
             return
         if params.inextensible != 0:
             if lane == 0:
-                follow_the_leader(x_s, x_start_s, inv_mass_s, rest_length_s, head, tool, active, pose, pose_prev,
-                                  tip0, axis0, tip1, axis1, rec, params.radius, inv_dt, params.slip_stretch, base,
-                                  N)
+                follow_the_leader(
+                    x_s,
+                    x_start_s,
+                    inv_mass_s,
+                    rest_length_s,
+                    head,
+                    tool,
+                    active,
+                    pose,
+                    pose_prev,
+                    tip0,
+                    axis0,
+                    tip1,
+                    axis1,
+                    rec,
+                    params.radius,
+                    inv_dt,
+                    params.slip_stretch,
+                    base,
+                    N,
+                )
             strand_barrier()
         rest_speed = strand_rest_speed(params, gravity_on[g])
         for i in range(lane, N, lanes):
-            update_velocity(x_s, x_start_s, v, inv_mass_s, rec, tool_impulse, speed_capped, i, base + i, w, params.dt,
-                            params.mass_scale, rest_speed, params.max_speed, pose, pose_prev)
+            update_velocity(
+                x_s,
+                x_start_s,
+                v,
+                inv_mass_s,
+                rec,
+                tool_impulse,
+                speed_capped,
+                i,
+                base + i,
+                w,
+                params.dt,
+                params.mass_scale,
+                rest_speed,
+                params.max_speed,
+                pose,
+                pose_prev,
+            )
             if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
                 resting[g] = 0
             x[base + i] = x_s[i]
@@ -346,9 +418,27 @@ def sweep_strands(
     if paused[w] != 0 or awake[g] == 0:
         return
     N = x.shape[1]
-    follow_the_leader(x[g], x_start[g], inv_mass[g], rest_length[g], head, tool, tool_active[w] != 0,
-                      poses.head[w], poses.head_prev[w], poses.tip0[w], poses.axis0[w], poses.tip1[w], poses.axis1[w],
-                      rec, params.radius, 1.0 / params.dt, params.slip_stretch, g * N, N)
+    follow_the_leader(
+        x[g],
+        x_start[g],
+        inv_mass[g],
+        rest_length[g],
+        head,
+        tool,
+        tool_active[w] != 0,
+        poses.head[w],
+        poses.head_prev[w],
+        poses.tip0[w],
+        poses.axis0[w],
+        poses.tip1[w],
+        poses.axis1[w],
+        rec,
+        params.radius,
+        1.0 / params.dt,
+        params.slip_stretch,
+        g * N,
+        N,
+    )
 
 
 @wp.kernel(enable_backward=False)
@@ -376,7 +466,23 @@ def finish_strands(
     w = g // strands_per_world
     if paused[w] != 0 or awake[g] == 0:
         return
-    update_velocity(x, x_start, v, inv_mass, rec, tool_impulse, speed_capped, p, p, w, params.dt, params.mass_scale,
-                    strand_rest_speed(params, gravity_on[g]), params.max_speed, poses.head[w], poses.head_prev[w])
+    update_velocity(
+        x,
+        x_start,
+        v,
+        inv_mass,
+        rec,
+        tool_impulse,
+        speed_capped,
+        p,
+        p,
+        w,
+        params.dt,
+        params.mass_scale,
+        strand_rest_speed(params, gravity_on[g]),
+        params.max_speed,
+        poses.head[w],
+        poses.head_prev[w],
+    )
     if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
         resting[g] = 0
