@@ -1,0 +1,1 @@
+"""Tests of the MPPI stroke planner: actions, the optimiser, the cost and the planner."""
