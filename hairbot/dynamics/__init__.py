@@ -10,6 +10,7 @@ _WHERE = {
     "DynamicsModel": ".protocol",
     "IdentityDynamics": ".protocol",
     "Motions": ".protocol",
+    "SimulatorDynamics": ".simulator",
 }
 
 __all__ = list(_WHERE)
