@@ -56,6 +56,11 @@ _WHERE = {
     "SimExecutor": "hairbot.executors.sim",
     "XArmConfig": "hairbot.executors.xarm",
     "XArmExecutor": "hairbot.executors.xarm",
+    # planning
+    "Planner": "hairbot.planning.planner",
+    "PlannerConfig": "hairbot.planning.planner",
+    "PlanResult": "hairbot.planning.planner",
+    "MPPIConfig": "hairbot.planning.mppi",
 }
 
 __all__ = list(_WHERE)
