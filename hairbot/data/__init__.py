@@ -7,6 +7,8 @@ from hairbot._lazy import lazy_exports
 
 _WHERE = {
     "StateDataset": ".dataset",
+    "PretrainStates": ".pretraining",
+    "PretrainStatesConfig": ".pretraining",
     "TransitionDataset": ".dataset",
     "make_loader": ".dataset",
     "FILTERS": ".filters",
