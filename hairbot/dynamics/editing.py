@@ -1,0 +1,96 @@
+"""Dynamics as action-conditioned editing of the pre-trained state latents (paper: "Dynamics: Action-conditioned
+State Editing"): the base class of the ControlNet model and the V-FiLM baseline.
+
+A subclass owns a frozen `HairAutoencoder` and a trainable motion path; it implements `edit(x, motion)`, the
+edited latents (h_bottom', h_top'). The base quantizes them with the frozen codebooks, decodes them with the
+frozen decoder and scores the result. The motion map [B, X, Y, Z, K, 2] enters as [B, 2K, X, Y, Z], channel
+2k + j = map[..., k, j] (j = 0 distance / contact radius, j = 1 validity).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import torch
+from torch import nn
+
+from hairbot.dynamics.autoencoder import HairAutoencoder, Latents, QuantizedLatents, StateOutput, targets_from_inputs
+from hairbot.dynamics.config import DynamicsModelConfig
+from hairbot.dynamics.losses import LossConfig, hair_losses
+from hairbot.errors import ConfigError
+from hairbot.state.grid import HairState
+
+
+def motion_inputs(motion_map: torch.Tensor) -> torch.Tensor:
+    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j])."""
+    if motion_map.dim() != 6 or motion_map.shape[-1] != 2:
+        raise ConfigError(f"motion map: expected [B, X, Y, Z, K, 2], got {tuple(motion_map.shape)}")
+    b, x, y, z, k, _ = motion_map.shape
+    return motion_map.float().permute(0, 4, 5, 1, 2, 3).reshape(b, 2 * k, x, y, z)
+
+
+class LatentEditor(nn.Module, abc.ABC):
+    """A frozen-able autoencoder plus a motion path that edits its latents."""
+
+    def __init__(self, config: DynamicsModelConfig, autoencoder: HairAutoencoder | None = None):
+        super().__init__()
+        self.config = config.validate()
+        if autoencoder is None:
+            autoencoder = HairAutoencoder(config.autoencoder)
+        elif autoencoder.config != config.autoencoder:
+            raise ConfigError("LatentEditor: the autoencoder's config differs from config.autoencoder")
+        self.autoencoder = autoencoder
+        self.frozen = False
+        """True after `freeze_pretrained`: the autoencoder stays in eval mode and its codebooks never move."""
+
+    @abc.abstractmethod
+    def edit(self, x: torch.Tensor, motion: torch.Tensor) -> Latents:
+        """Edited latents for states x [B, 4, *V0] and motions [B, 2K, *V0]."""
+
+    def freeze_pretrained(self) -> LatentEditor:
+        """Every autoencoder tensor requires_grad=False, its codebooks non-updating, it kept in eval mode."""
+        self.autoencoder.freeze()
+        self.frozen = True
+        return self
+
+    def train(self, mode: bool = True) -> LatentEditor:
+        super().train(mode)
+        if self.frozen:
+            self.autoencoder.eval()
+        return self
+
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """Parameters that require a gradient (after `freeze_pretrained`: the motion path's)."""
+        return [p for p in self.parameters() if p.requires_grad]
+
+    def motion_map_inputs(self, motion_map: torch.Tensor) -> torch.Tensor:
+        """The motion map as the network input [B, 2K, *V0] on the model's device, checking its shape."""
+        m = motion_inputs(motion_map)
+        expected = (2 * self.config.motion.num_poses, *self.config.grid.shape)
+        if tuple(m.shape[1:]) != expected:
+            raise ConfigError(
+                f"{type(self).__name__}: expected a motion map [B, {', '.join(map(str, self.config.grid.shape))}, "
+                f"{self.config.motion.num_poses}, 2], got {tuple(motion_map.shape)}"
+            )
+        return m.to(next(self.parameters()).device)
+
+    def forward(
+        self,
+        x: HairState | torch.Tensor,
+        motion_map: torch.Tensor,
+        target: HairState | torch.Tensor | None = None,
+        loss: LossConfig = LossConfig(),
+    ) -> tuple[StateOutput, dict[str, torch.Tensor]]:
+        """Predicted next states [B] of states x and motion maps [B, X, Y, Z, K, 2], and the composite loss
+        against `target` (without one, only the commitment loss)."""
+        x = self.autoencoder.inputs(x)
+        motion = self.motion_map_inputs(motion_map)
+        if motion.shape[0] != x.shape[0]:
+            raise ConfigError(f"{type(self).__name__}: {x.shape[0]} states but {motion.shape[0]} motion maps")
+        quantized: QuantizedLatents = self.autoencoder.quantize(self.edit(x, motion))
+        out = self.autoencoder.decode(quantized)
+        if target is None:
+            commit = torch.stack(quantized.commitments).sum()
+            return out, {"commitment": commit}
+        occ, ori = targets_from_inputs(self.autoencoder.inputs(target))
+        return out, hair_losses(out.occupancy_logits, out.orientation, occ, ori, quantized.commitments, loss)
