@@ -1,6 +1,7 @@
 """Learned volumetric hair dynamics (paper: "Hair Combing Dynamics Modeling"): the model interface
-(`DynamicsModel.predict(states, motions)`), the identity model, and (in progress) the 3D VQ-VAE-2 state
-autoencoder with the ControlNet motion branch and the baselines."""
+(`DynamicsModel.predict(states, motions)`), the identity model, and the learned model: the 3D VQ-VAE-2 state
+autoencoder with the ControlNet motion path and the V-FiLM baseline (`LearnedDynamics`, saved as safetensors +
+config.json)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,23 @@ _WHERE = {
     "IdentityDynamics": ".protocol",
     "Motions": ".protocol",
     "SimulatorDynamics": ".simulator",
+    "AutoencoderConfig": ".config",
+    "ControlNetConfig": ".config",
+    "DynamicsModelConfig": ".config",
+    "QuantizerConfig": ".config",
+    "VectorQuantizer": ".quantize",
+    "HairAutoencoder": ".autoencoder",
+    "VoxelCrossAttention": ".fusion",
+    "LatentEditor": ".editing",
+    "ControlNetDynamics": ".controlnet",
+    "FiLMDynamics": ".film",
+    "LossConfig": ".losses",
+    "hair_losses": ".losses",
+    "LearnedDynamics": ".learned",
+    "WeightFileError": ".weights",
+    "build_model": ".weights",
+    "load_model": ".weights",
+    "save_model": ".weights",
 }
 
 __all__ = list(_WHERE)
