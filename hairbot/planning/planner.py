@@ -135,6 +135,9 @@ class Planner:
         self.mppi = MPPI(cfg.mppi, self.space.lower, self.space.upper, self.space.periodic, initial=initial)
         self.q_start = None if q_start is None else np.asarray(q_start, dtype=np.float64)
         self._check_all = cfg.check_steps == "all"
+        # Resolved once: how a horizon step is predicted, and whether strokes are scored.
+        self._step = self._step_strands if dynamics.needs_strands else self._step_states
+        self._penalty = self.cost.stroke_penalty if self.cost.uses_strokes else _no_penalty
 
     def reset(self) -> None:
         """Forget the warm start: the mean back to the initial action, the noise back to its seed."""
@@ -219,6 +222,14 @@ class Planner:
             checked = self.space.check(step, checked.q[-1])
         return first if checked is not None else None
 
+    def _step_states(self, states: HairState, strokes: list[Stroke], strands: None) -> tuple[HairState, None]:
+        return self.dynamics.predict(states, strokes), None
+
+    def _step_strands(
+        self, states: HairState, strokes: list[Stroke], strands: np.ndarray
+    ) -> tuple[HairState, np.ndarray]:
+        return self.dynamics.predict_with_strands(states, strokes, strands=strands)
+
     def _evaluate(self, state: HairState, strands: np.ndarray | None, samples: torch.Tensor, accepted: torch.Tensor):
         """Roll the model out over the horizon for the accepted samples -> (objective [K] float64, inf where
         not accepted; first(k) -> the first predicted step of sample k: state, strands, cost)."""
@@ -237,14 +248,8 @@ class Planner:
         costs, kept = [], {}
         for h in range(horizon):
             strokes = self.space.decode(samples[rows, h])
-            if self.dynamics.needs_strands:
-                states, x = self.dynamics.predict_with_strands(states, strokes, strands=x)
-            else:
-                states = self.dynamics.predict(states, strokes)
-            cost = self.cost(states)
-            if self.cost.uses_strokes:
-                cost = cost + self.cost.stroke_penalty(strokes).to(cost)
-            costs.append(cost.cpu())
+            states, x = self._step(states, strokes, x)
+            costs.append(self.cost(states).cpu() + self._penalty(strokes))
             if h == 0:
                 kept = {"states": states, "strands": x, "cost": costs[0]}
         objective[rows] = torch.stack(costs, -1).mean(-1)
@@ -261,3 +266,7 @@ class Planner:
             }
 
         return objective, first
+
+
+def _no_penalty(strokes: list[Stroke]) -> float:
+    return 0.0

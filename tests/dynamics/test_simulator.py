@@ -9,12 +9,16 @@ import torch
 from hairbot.dynamics import Motions, SimulatorDynamics
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import make_hairstyle
-from hairbot.planning.actions import ActionSpace
+from hairbot.head import default_head
 from hairbot.state import GridConfig, HairState, voxelize_strands
+from hairbot.stroke import scalp_stroke
 
 GRID = GridConfig(shape=(32, 32, 64), voxel_m=0.0105, origin_m=(-0.168, -0.184, -0.50))
-CROWN_BACK = [90.0, 0.0, 180.0, 0.08, 0.005, 0.12, 30.0]
-"""A stroke from the crown toward the nape, through the hair."""
+
+
+def crown_back(depth: float = 0.005):
+    """A stroke from the crown toward the nape, `depth` m above the scalp (through the hair at 5 mm)."""
+    return scalp_stroke(default_head(), [0.0, 0.0, 1.0], [0.0, -0.7, 0.7], depth=depth, approach=0.03, speed_m_s=0.12)
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +28,7 @@ def hair():
 
 def test_a_stroke_through_the_hair_moves_it_and_the_rollout_repeats(hair):
     model = SimulatorDynamics(hair.positions, grid=GRID, twist_gap=hair.twist_gap)
-    strokes = ActionSpace().decode(np.array([CROWN_BACK, [90.0, 0.0, 0.0, 0.04, 0.03, 0.12, 30.0]]))
+    strokes = [crown_back(), crown_back(depth=0.03)]
     rest = voxelize_strands(hair.positions, GRID)
     states = HairState.stack([rest, rest])
     x = np.repeat(hair.positions[None], 2, axis=0)
@@ -44,7 +48,7 @@ def test_a_stroke_through_the_hair_moves_it_and_the_rollout_repeats(hair):
 
 def test_bad_inputs_say_what_is_missing(hair):
     model = SimulatorDynamics(hair.positions, grid=GRID)
-    stroke = ActionSpace().decode(np.array([CROWN_BACK]))
+    stroke = [crown_back()]
     state = HairState.stack([voxelize_strands(hair.positions, GRID)])
     with pytest.raises(ConfigError, match="pass strands"):
         model.predict(state, stroke)
