@@ -87,7 +87,11 @@ def hair_losses(
     config: LossConfig = LossConfig(),
 ) -> dict[str, torch.Tensor]:
     """Every term and the weighted `total`: occupancy_logits [B, X, Y, Z], orientation [B, X, Y, Z, 3] unit,
-    target_occupancy [B, X, Y, Z] bool, target_orientation [B, X, Y, Z, 3], commitments: [] each."""
+    target_occupancy [B, X, Y, Z] bool, target_orientation [B, X, Y, Z, 3], commitments: [] each. Computed in
+    float32, also under bf16 autocast."""
+    occupancy_logits, orientation = occupancy_logits.float(), orientation.float()
+    target_orientation = target_orientation.float()
+    commitments = [c.float() for c in commitments]
     focal = focal_loss(occupancy_logits, target_occupancy, config.focal_alpha, config.focal_gamma)
     dice = soft_dice_loss(occupancy_logits, target_occupancy, config.dice_smooth)
     ori = orientation_loss(orientation, target_orientation, target_occupancy)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hairbot.dynamics.config import PRESETS, AutoencoderConfig, DynamicsModelConfig, QuantizerConfig
+from hairbot.dynamics.weights import build_model
 from hairbot.errors import ConfigError
 from hairbot.state import GridConfig
 
@@ -32,6 +33,12 @@ def test_cpu_small_covers_the_default_box_with_voxels_twice_as_large():
     np.testing.assert_allclose(c.grid.upper_m, default.upper_m, atol=1e-12)
     # the same physical contact radius as the paper's 3 voxels of 5.25 mm
     assert c.motion.contact_radius_voxels * c.grid.voxel_m == pytest.approx(3 * default.voxel_m)
+
+
+def test_cpu_small_weighs_well_under_8_mb():
+    model = build_model(DynamicsModelConfig.preset("cpu-small"))
+    size = sum(t.numel() * t.element_size() for t in model.state_dict().values())
+    assert size < 6e6, size
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
