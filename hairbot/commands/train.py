@@ -2,11 +2,13 @@
 
     hairbot train toy --out out/toy                                      # the plumbing check, CPU seconds
     hairbot train pretrain --config pretrain-cpu --data out/data --out out/pre
+    hairbot train dynamics --config '{"preset": "dynamics-cpu", "pretrained": "out/pre"}' --data out/data --out out/dyn
     hairbot train pretrain --config pretrain --data DIR --out RUN --device cuda --resume
     torchrun --standalone --nproc-per-node 2 -m hairbot.cli train toy --out out/toy2
 
 --config is a preset name (toy, pretrain-cpu, pretrain, dynamics-cpu, dynamics), a JSON file of TrainConfig
-fields or an inline JSON object; {"preset": NAME, ...} overrides a preset. --steps and --device override the
+fields or an inline JSON object; {"preset": NAME, ...} overrides a preset. Its `model` names the dynamics model
+preset (cpu-small, paper, tiny): the dataset must be on that model's grid. --steps and --device override the
 config; a resumed run may change them (and the log/checkpoint/eval intervals), nothing else. The run folder
 gets config.json, log.csv, loss.png and checkpoints/ (see hairbot/dynamics/training/checkpoint.py).
 """
@@ -27,7 +29,7 @@ DEFAULT_CONFIGS = {"toy": "toy", "pretrain": "pretrain-cpu", "dynamics": "dynami
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="train the learned dynamics (pretrain | dynamics; toy checks the plumbing)",
+        help="train the learned dynamics: pretrain, then dynamics (toy checks the plumbing)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

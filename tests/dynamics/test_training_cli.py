@@ -82,18 +82,3 @@ def test_an_unknown_phase_is_refused_by_argparse(capsys):
         cli.main(["train", "nope", "--out", "x"])
     assert info.value.code == 2
     assert "invalid choice: 'nope'" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize(("phase", "dataset", "module"), [
-    ("pretrain", "StateDataset", "hairbot.dynamics.autoencoder"),
-    ("dynamics", "TransitionDataset", "hairbot.dynamics.controlnet"),
-])  # fmt: skip
-def test_the_model_phases_refuse_in_one_line_naming_what_is_missing(
-    tmp_path, capsys, monkeypatch, phase, dataset, module
-):
-    import hairbot.data.dataset
-
-    monkeypatch.setattr(hairbot.data.dataset, dataset, lambda *args, **kwargs: None)  # a dataset folder that reads
-    code, stdout, err = run_cli([phase, "--data", str(tmp_path), "--out", str(tmp_path / "o")], capsys)
-    one_line_error(code, err, f"phase {phase!r}", module)
-    assert stdout == "" and not (tmp_path / "o").exists()

@@ -28,6 +28,15 @@ CONFIG = TrainConfig(
 """8 steps over a 20-sample set (2 steps an epoch: the run crosses epochs), checkpoints at 3, 6 and 8."""
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Torch on one thread (two threads per process oversubscribe the two shared cores)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 class Killed(Exception):
     pass
 

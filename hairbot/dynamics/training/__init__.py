@@ -19,6 +19,8 @@ _WHERE = {
     "BatchStream": ".task",
     "ToyTask": ".toy",
     "ToyDataset": ".toy",
+    "PretrainTask": ".hair_tasks",
+    "DynamicsTask": ".hair_tasks",
     "train": ".loop",
     "Checkpoint": ".checkpoint",
     "load_checkpoint": ".checkpoint",

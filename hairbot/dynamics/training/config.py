@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from hairbot.dynamics.config import PRESETS as MODEL_PRESETS
 from hairbot.errors import ConfigError, require
 
 RESUMABLE_FIELDS = frozenset(
@@ -66,6 +67,10 @@ class TrainConfig:
     """torch device: cpu, cuda (= cuda:$LOCAL_RANK under torchrun) or cuda:N."""
     num_workers: int = 0
     """DataLoader worker processes per rank."""
+    model: str = "cpu-small"
+    """Dynamics model preset the pretrain and dynamics phases build (`hairbot.dynamics.config.PRESETS`)."""
+    pretrained: str | None = None
+    """Dynamics phase: the pretrain run folder whose newest checkpoint gives the frozen autoencoder."""
 
     def __post_init__(self) -> None:
         if isinstance(self.betas, list):
@@ -109,6 +114,8 @@ class TrainConfig:
         )
         require(self, isinstance(self.bf16, bool), "bf16", "true or false")
         require(self, _is_device(self.device), "device", "'cpu', 'cuda' or 'cuda:N'")
+        require(self, self.model in MODEL_PRESETS, "model", f"a dynamics model preset ({', '.join(MODEL_PRESETS)})")
+        require(self, self.pretrained is None or isinstance(self.pretrained, str), "pretrained", "None or a folder")
         return self
 
     def accumulation(self, world_size: int = 1) -> int:
@@ -174,12 +181,12 @@ def pretrain_config() -> TrainConfig:
     """State autoencoder pre-training at paper scale (64 x 64 x 128 grid, 47K states; 2 GPUs in the paper)."""
     return TrainConfig(
         steps=100_000, global_batch=32, micro_batch=8, lr=3e-4, min_lr=3e-5, warmup_steps=1000, weight_decay=0.01,
-        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda",
+        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda", model="paper",
     )  # fmt: skip
 
 
 def dynamics_cpu_config() -> TrainConfig:
-    """ControlNet dynamics training at CPU size."""
+    """ControlNet dynamics training at CPU size (set `pretrained` to the pretrain run's folder)."""
     return TrainConfig(steps=200, global_batch=4, micro_batch=2, lr=1e-4, warmup_steps=20, log_interval=10)
 
 
@@ -187,7 +194,7 @@ def dynamics_config() -> TrainConfig:
     """ControlNet dynamics training at paper scale (10K transitions; only the motion path trains)."""
     return TrainConfig(
         steps=50_000, global_batch=32, micro_batch=8, lr=1e-4, min_lr=1e-5, warmup_steps=500, weight_decay=0.01,
-        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda",
+        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda", model="paper",
     )  # fmt: skip
 
 

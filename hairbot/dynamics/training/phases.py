@@ -2,22 +2,21 @@
 and its datasets from a dataset folder.
 
     toy        ToyTask on synthetic volumes (no dataset folder): the plumbing check
-    pretrain   Phase 1, state latent space pre-training: the 3D VQ-VAE-2 reconstructs `StateDataset` states
-    dynamics   Phase 2, dynamics learning: the ControlNet motion path edits the frozen pre-trained latents,
-               on `TransitionDataset` transitions
+    pretrain   Phase 1, state latent space pre-training: `PretrainTask` on `StateDataset` states
+    dynamics   Phase 2, dynamics learning: `DynamicsTask` on `TransitionDataset` transitions, starting from the
+               pretrain run folder `TrainConfig.pretrained`
 
-A real phase plugs in by returning `PhaseSetup(make_task, train_set, eval_set)` where `make_task()` builds the
-model (pre-trained parts loaded and `requires_grad_(False)`) and a `loss(batch)` with a "total" key. Until the
-models land in `hairbot.dynamics`, pretrain and dynamics check their data and then refuse, naming what is missing.
+Both hair phases build `TrainConfig.model` (a `hairbot.dynamics.config` preset) and train on the dataset's
+training styles, holding out its unseen styles (if it has any) for the eval interval. The dataset must be on
+the model's grid. A new phase plugs in by returning `PhaseSetup(make_task, train_set, eval_set)`.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
 
 from torch.utils.data import Dataset
 
@@ -46,19 +45,36 @@ def toy_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
 
 
 def pretrain_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
-    """Phase 1 on the dataset's states (training styles; the unseen ones held out)."""
-    from hairbot.data.dataset import StateDataset
+    """Phase 1 on the dataset's states."""
+    from hairbot.data import dataset
+    from hairbot.dynamics.config import DynamicsModelConfig
+    from hairbot.dynamics.training.hair_tasks import PretrainTask
 
-    StateDataset(_need_data(data, "pretrain"), split="train")  # the folder is checked before the refusal
-    _refuse("pretrain", "the 3D VQ-VAE-2 state autoencoder", "hairbot.dynamics.autoencoder")
+    model = DynamicsModelConfig.preset(config.model)
+    root = _need_data(data, "pretrain")
+    train_set = _on_grid(dataset.StateDataset(root, split="train"), model, config.model, root)
+    eval_set = _held_out(lambda: dataset.StateDataset(root, split="unseen"))
+    return PhaseSetup(make_task=functools.partial(PretrainTask, model), train_set=train_set, eval_set=eval_set)
 
 
 def dynamics_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
-    """Phase 2 on the dataset's transitions (training styles; the unseen ones held out)."""
-    from hairbot.data.dataset import TransitionDataset
+    """Phase 2 on the dataset's transitions, from the pre-trained autoencoder of `config.pretrained`."""
+    from hairbot.data import dataset
+    from hairbot.dynamics.config import DynamicsModelConfig
+    from hairbot.dynamics.training.hair_tasks import DynamicsTask, pretrained_autoencoder
 
-    TransitionDataset(_need_data(data, "dynamics"), split="train", motion_map=False)
-    _refuse("dynamics", "the ControlNet motion path over a pre-trained autoencoder", "hairbot.dynamics.controlnet")
+    model = DynamicsModelConfig.preset(config.model)
+    root = _need_data(data, "dynamics")
+    if config.pretrained is None:
+        raise TrainingError(
+            "phase 'dynamics': TrainConfig.pretrained: expected the folder of a pretrain run "
+            '(--config \'{"preset": "dynamics-cpu", "pretrained": "RUN_DIR"}\'), got None'
+        )
+    weights = pretrained_autoencoder(config.pretrained, model)
+    motion = model.motion
+    train_set = _on_grid(dataset.TransitionDataset(root, split="train", motion=motion), model, config.model, root)
+    eval_set = _held_out(lambda: dataset.TransitionDataset(root, split="unseen", motion=motion))
+    return PhaseSetup(functools.partial(DynamicsTask, model, weights), train_set=train_set, eval_set=eval_set)
 
 
 PHASES = {"toy": toy_phase, "pretrain": pretrain_phase, "dynamics": dynamics_phase}
@@ -78,8 +94,21 @@ def _need_data(data: Path | None, phase: str) -> Path:
     return Path(data)
 
 
-def _refuse(phase: str, what: str, module: str) -> NoReturn:
-    """Refuse the phase in one line: the model module is not there yet, or there but not wired in here."""
-    if importlib.util.find_spec(module) is None:
-        raise TrainingError(f"phase {phase!r}: needs {what} ({module}), which is not built yet")
-    raise TrainingError(f"phase {phase!r}: {module} exists but is not wired into hairbot.dynamics.training.phases yet")
+def _on_grid(data: Dataset, model, preset: str, root: Path) -> Dataset:
+    """`data` itself, after checking that its grid is the model's and that it has samples."""
+    grid = data.shards.grid
+    if grid != model.grid:
+        raise TrainingError(
+            f"{root}: states on a {'x'.join(map(str, grid.shape))} grid of {grid.voxel_m:.4g} m voxels, but model "
+            f"preset {preset!r} reads {'x'.join(map(str, model.grid.shape))} at {model.grid.voxel_m:.4g} m; "
+            "generate the data on the model's grid or choose the model preset of the data's grid"
+        )
+    if len(data) == 0:
+        raise TrainingError(f"{root}: no training samples (training styles) in this dataset")
+    return data
+
+
+def _held_out(make: Callable[[], Dataset]) -> Dataset | None:
+    """The unseen styles' samples, or None when the dataset has none."""
+    data = make()
+    return data if len(data) else None
