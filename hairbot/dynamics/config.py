@@ -137,9 +137,9 @@ class ControlNetConfig:
     conditioning: Conditioning = "controlnet"
     """"controlnet": the paper's method; "film": the V-FiLM baseline (1-D motion embedding, per-channel affine)."""
     motion_channels: int = 32
-    """Width of the first, resolution-keeping motion encoder (ours)."""
+    """Width of the first, resolution-keeping motion encoder: a 1^3 convolution of the 2K map channels (ours)."""
     motion_blocks: int = 1
-    """Residual blocks of the first motion encoder (ours)."""
+    """3^3 residual blocks of the first motion encoder after its 1^3 convolution (ours)."""
     fusion_heads: int = 8
     """Attention heads of the voxel-aligned fusion at both levels (ours; must divide D1 and D2)."""
     fusion_window: int = 3
@@ -282,7 +282,7 @@ def cpu_small() -> DynamicsModelConfig:
         ),
         controlnet=ControlNetConfig(
             motion=MotionConfig(contact_radius_voxels=1.5),
-            motion_channels=16,
+            motion_channels=8,
             fusion_heads=4,
             film_channels=64,
         ),

@@ -1,7 +1,8 @@
 """The paper's dynamics model: a ControlNet-style motion path editing the frozen autoencoder's latents (paper:
 "Dynamics: Action-conditioned State Editing", the figure's right half; appendix "Method Implementation").
 
-    m0 = M0(motion)                          # [B, C_m, V0]  first motion encoder, resolution kept
+    m0 = M0(motion)                          # [B, C_m, V0]  first motion encoder, resolution kept: a 1^3
+                                             #   convolution over the 2K channels, then 3^3 residual blocks
     c_bottom = E'_bottom([x, m0])            # [B, D1, V1]   copy of E_bottom
     h_bottom = E_bottom(x)                   # [B, D1, V1]   frozen
     h_bottom' = h_bottom + Z_b(F_b(h_bottom, c_bottom))      # zero conv Z, attention fusion F (`fusion.py`)
@@ -66,8 +67,8 @@ class ControlNetDynamics(LatentEditor):
         ae, cn = config.autoencoder, config.controlnet
         cm = cn.motion_channels
         self.motion_encoder = nn.Sequential(
-            nn.Conv3d(2 * cn.motion.num_poses, cm, kernel_size=3, padding=1),
-            *[ResBlock(cm, cm) for _ in range(cn.motion_blocks)],
+            nn.Conv3d(2 * cn.motion.num_poses, cm, kernel_size=1),  # mixes the K poses of a voxel
+            *[ResBlock(cm, cm) for _ in range(cn.motion_blocks)],  # 3^3 neighbourhoods
             nn.ReLU(),
         )
         self.fuse_bottom = VoxelCrossAttention(ae.bottom_channels, cn.fusion_heads, cn.fusion_window)
