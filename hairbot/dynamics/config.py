@@ -207,7 +207,11 @@ class DynamicsModelConfig:
     @classmethod
     def from_json(cls, data: dict) -> DynamicsModelConfig:
         """Inverse of `to_json`; raises ConfigError naming any unknown or ill-typed key."""
-        return _from_json(cls, data, cls.__name__).validate()
+        config = _from_json(cls, data, cls.__name__)
+        try:
+            return config.validate()
+        except TypeError as exc:  # a value of the wrong type meets a comparison in validate()
+            raise ConfigError(f"{cls.__name__}: a value has the wrong type ({exc})") from None
 
 
 _NESTED = {

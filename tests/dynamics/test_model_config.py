@@ -53,6 +53,10 @@ def test_unknown_keys_and_bad_values_are_one_line_errors():
     with pytest.raises(ConfigError, match=r"autoencoder\.bottom_codes: unknown keys \['decay_rate'\]") as err:
         DynamicsModelConfig.from_json(data)
     assert "\n" not in str(err.value)
+    data = DynamicsModelConfig.preset("tiny").to_json()
+    data["autoencoder"]["top_codes"]["num_codes"] = "many"
+    with pytest.raises(ConfigError, match="wrong type"):
+        DynamicsModelConfig.from_json(data)
     with pytest.raises(ConfigError, match=r"DynamicsModelConfig: unknown keys \['extra'\]"):
         DynamicsModelConfig.from_json({**DynamicsModelConfig().to_json(), "extra": 1})
     with pytest.raises(ConfigError, match=r"AutoencoderConfig\.bottom_shape: expected grid\.shape"):
