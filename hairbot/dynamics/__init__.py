@@ -12,6 +12,7 @@ _WHERE = {
     "IdentityDynamics": ".protocol",
     "Motions": ".protocol",
     "SimulatorDynamics": ".simulator",
+    "SimulatorConfig": ".simulator",
     "AutoencoderConfig": ".config",
     "ControlNetConfig": ".config",
     "DynamicsModelConfig": ".config",

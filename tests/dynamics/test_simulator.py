@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from hairbot.dynamics import Motions, SimulatorDynamics
+from hairbot.dynamics import Motions, SimulatorConfig, SimulatorDynamics
 from hairbot.errors import ConfigError
 from hairbot.hair.styles import make_hairstyle
 from hairbot.head import default_head
@@ -58,3 +58,7 @@ def test_bad_inputs_say_what_is_missing(hair):
         model.predict(state, stroke * 2, strands=hair.positions[None])
     with pytest.raises(ConfigError, match="grid"):
         model.predict(HairState.stack([voxelize_strands(hair.positions)]), stroke, strands=hair.positions[None])
+    with pytest.raises(ConfigError, match=r"^SimulatorConfig\.settle_s: expected a finite value >= 0 s, got -1"):
+        SimulatorDynamics(hair.positions, config=SimulatorConfig(settle_s=-1.0))
+    with pytest.raises(ConfigError, match=r"expected finite rest positions \[S, N>=2, 3\]"):
+        SimulatorDynamics(hair.positions[:, :1])

@@ -119,6 +119,7 @@ def test_bad_inputs_are_one_line_errors(hair, states):
         ),
         (lambda: Planner(model, goal, config()).plan(bald), "the state has no hair"),
         (lambda: Planner(SimulatorDynamics(hair.positions, grid=GRID), goal, config()).plan(current), "pass strands"),
+        (lambda: Planner(model, goal, config(check_steps="some")), r"^PlannerConfig\.check_steps: expected"),
     ):
         with pytest.raises(ConfigError, match=pattern) as info:
             call()
