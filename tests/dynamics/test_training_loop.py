@@ -172,3 +172,12 @@ def test_each_step_takes_the_same_samples_for_any_world_size():
 def test_the_picture_of_no_data_is_still_an_image():
     image = draw_loss_curves({})
     assert image.shape == (480, 800, 3) and image.dtype == np.uint8
+
+
+def test_a_resumed_run_given_more_steps_keeps_the_schedule_it_started_with(tmp_path):
+    short = CONFIG.replace(steps=4, checkpoint_interval=4, eval_interval=0)
+    train(ToyTask, ToyDataset(20, seed=1), short, tmp_path / "r", progress=False)
+    longer = train(ToyTask, ToyDataset(20, seed=1), short.replace(steps=6), tmp_path / "r", resume=True, progress=False)
+    assert (longer["start_step"], longer["step"]) == (4, 6)
+    assert longer["losses"]["lr"] == pytest.approx(CONFIG.min_lr)  # the cosine ended at step 4, as first planned
+    assert load_checkpoint(tmp_path / "r").meta["scheduler"]["lr_lambdas"][0]["decay_steps"] == 4
