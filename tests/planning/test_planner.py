@@ -81,6 +81,14 @@ def test_the_planner_never_returns_a_stroke_the_robot_checks_reject(states):
     assert rejected > 0  # the test saw infeasible samples and the planner stepped around them
 
 
+def test_check_steps_all_chains_the_robot_checks_over_the_horizon(states):
+    current, goal = states
+    planner = Planner(IdentityDynamics(grid=GRID), goal, config(samples=3, check_steps="all"))
+    result = planner.plan(current)
+    second = ActionSpace().decode(result.sequence[1:])[0]
+    assert plan_stroke(second, result.trajectory.q[-1]).passed  # feasible from where the first stroke ends
+
+
 def test_no_feasible_sample_is_a_planning_error(states):
     current, goal = states
     over_face = ActionConfig(
