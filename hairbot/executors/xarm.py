@@ -18,6 +18,15 @@ given (the arm was there, at rest, before the stream began). If any recovery cal
 still reports an error, the arm stays stopped. An abort before the first sample (a setup call failed, or the
 arm is not at the trajectory's start) only stops: the arm has not moved for us, so it is not moved now.
 
+Messages: a failed call says what its code means (`describe_code`), and a controller error or warning names its
+code and the SDK's title for it (`describe_controller_code`, from the SDK's own table, x_code.py). `connect()`
+on an unreachable controller raises a one-line `ExecutionError` naming the IP and what to check.
+
+The SDK prints to stdout (its version on import, the robot at connect, some state changes) and logs to a
+stdout handler. `quiet_sdk()` sends all of it to the Python logger `hairbot.xarm_sdk` instead (silent unless
+the application configures logging): the import runs with stdout redirected, and the SDK modules' `print` and
+log handlers are replaced by ones that write to that logger.
+
 Units: the SDK's default unit follows `XArmAPI(is_radian=False)` (degrees). We never rely on it: every call
 that takes or returns angles passes `is_radian` explicitly (targets are converted rad -> deg with numpy, and
 the measured angles are requested in radians).
@@ -25,7 +34,11 @@ the measured angles are requested in radians).
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import math
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -90,7 +103,81 @@ class _Abort(Exception):
         self.reason = reason
 
 
+SDK_LOGGER = logging.getLogger("hairbot.xarm_sdk")
+"""Where the SDK's prints and log records go (a NullHandler: silent unless the application logs)."""
+SDK_LOGGER.addHandler(logging.NullHandler())
+
+API_CODES = {
+    -1: "not connected to the controller",
+    -2: "the arm is not ready (motors off or not set to a state)",
+    -8: "a joint target is out of range (SDK check)",
+    -9: "the arm is stopped (emergency stop or state 4)",
+    1: "the controller has an error",
+    2: "the controller has a warning",
+    3: "no reply from the controller in time",
+    8: "could not send to the controller (connection lost)",
+    9: "the arm is not ready to move (stopped, or the motors are off)",
+    10: "the controller rejected the command",
+    100: "timed out waiting for the motion to finish",
+}
+"""What the SDK's return codes mean (xarm/x3/code.py APIState and XCONF.UxbusState, whose notes are brief)."""
+
+
+def describe_controller_code(error: int = 0, warn: int = 0) -> str:
+    """'C31 Collision Caused Abnormal Current' (an error), 'W11 Current controller cache is full' (a warning):
+    the code and the SDK's title for it (xarm/core/config/x_code.py)."""
+    try:
+        from xarm.core.config.x_code import ControllerErrorCodeMap, ControllerWarnCodeMap
+    except ImportError:  # the SDK is not installed (tests with a fake)
+        ControllerErrorCodeMap = ControllerWarnCodeMap = {}
+    parts = []
+    for letter, code, table in (("C", error, ControllerErrorCodeMap), ("W", warn, ControllerWarnCodeMap)):
+        if code:
+            title = table.get(code, table.get("other", {})).get("en", {}).get("title", "unknown code")
+            parts.append(f"{letter}{code} {title}")
+    return "; ".join(parts) or "no controller error or warning"
+
+
+def describe_code(code: int) -> str:
+    """What an SDK return code means, in a few words."""
+    return API_CODES.get(code, "see the xArm SDK's API codes")
+
+
+class _SdkPrint:
+    """Stands in for `print` inside the SDK's modules: one log record per call."""
+
+    def __call__(self, *args, sep=" ", end="\n", file=None, flush=False) -> None:
+        SDK_LOGGER.info(sep.join(str(a) for a in args))
+
+
+class _ToSdkLogger(logging.Handler):
+    def emit(self, record: logging.LogRecord) -> None:
+        SDK_LOGGER.handle(record)
+
+
+_quiet_done = False
+
+
+def quiet_sdk() -> None:
+    """Import xarm-python-sdk with stdout redirected and send its prints and logs to SDK_LOGGER (idempotent)."""
+    global _quiet_done
+    if _quiet_done:
+        return
+    with contextlib.redirect_stdout(io.StringIO()):
+        import xarm.wrapper  # noqa: F401  (prints SDK_VERSION at import)
+    from xarm.core.utils import log as sdk_log
+
+    for sdk_logger in (sdk_log.logger, sdk_log.origin_logger):
+        sdk_logger.handlers = [_ToSdkLogger()]
+        sdk_logger.propagate = False
+    for name, module in list(sys.modules.items()):
+        if name == "xarm" or name.startswith("xarm."):
+            module.print = _SdkPrint()
+    _quiet_done = True
+
+
 def _default_sdk_factory(ip: str) -> Any:
+    quiet_sdk()
     from xarm.wrapper import XArmAPI
 
     # do_not_open: we call connect() ourselves and check it; is_radian=False is the SDK default, stated here.
@@ -139,17 +226,40 @@ class XArmExecutor(Executor):
         code = result[0] if isinstance(result, (tuple, list)) else result
         self.log.append(f"{name} -> {code}")
         if code is not None and code != 0:
-            raise _Abort(f"{name} returned code {code}")
+            raise _Abort(f"{name} returned code {code} ({self._explain(code)})")
         return result
+
+    def _explain(self, code: int) -> str:
+        """What the code means, and the controller's error/warning or the lost connection behind it."""
+        text = describe_code(code)
+        if not getattr(self.sdk, "connected", True):
+            return f"{text}: lost the connection to the controller at {self.config.ip or 'its address'}"
+        if code in (1, 2) and callable(getattr(self.sdk, "get_err_warn_code", None)):
+            try:  # the report stream may not have brought the new code yet: ask
+                self.sdk.get_err_warn_code()
+            except Exception:
+                pass
+        error, warn = getattr(self.sdk, "error_code", 0), getattr(self.sdk, "warn_code", 0)
+        if code in (1, 2, 9) and (error or warn):
+            return f"{text}: {describe_controller_code(error, warn)}"
+        return text
 
     def connect(self) -> None:
         """Connect the SDK object if it is not connected yet (then this executor also disconnects it)."""
         sdk = self.sdk
         if not getattr(sdk, "connected", False):
-            sdk.connect()
-            self.log.append("connect")
-            if not getattr(sdk, "connected", False):
-                raise ExecutionError(f"xarm: could not connect to {self.config.ip or 'the controller'}")
+            try:
+                sdk.connect()
+                problem = "" if getattr(sdk, "connected", False) else "the SDK reports no connection"
+            except Exception as exc:  # the SDK raises a bare Exception('connect socket failed'), ...
+                problem = str(exc) or type(exc).__name__
+            self.log.append("connect" + (f" failed: {problem}" if problem else ""))
+            if problem:
+                ip = self.config.ip or "the controller"
+                raise ExecutionError(
+                    f"xarm: cannot connect to the controller at {ip} ({problem}): check the Ethernet cable, that "
+                    f"{ip} is the controller's address and that the controller is switched on"
+                )
             self._connected_here = True
 
     def disconnect(self) -> None:
@@ -243,20 +353,24 @@ class XArmExecutor(Executor):
         self._call("set_mode", mode)
         self._call("set_state", 0)
         self._sleep(self.config.settle_s)
-        self._check_controller(where)
+        self._check_controller(where, refresh=True)
 
     def _call_quiet(self, name: str, *args, sample: int, **kwargs) -> None:
         """Like _call for the per-sample stream (logs only failures, to keep the log short)."""
         code = getattr(self.sdk, name)(*args, **kwargs)
         if code != 0:
             self.log.append(f"{name} -> {code} at sample {sample}")
-            raise _Abort(f"{name} returned code {code} at sample {sample}")
+            raise _Abort(f"{name} returned code {code} at sample {sample} ({self._explain(code)})")
 
-    def _check_controller(self, where: str) -> None:
+    def _check_controller(self, where: str, refresh: bool = False) -> None:
+        """Abort if the controller reports an error. The SDK's `error_code` comes from the report stream (a few
+        Hz), so after clean_error it can still hold the old code: `refresh` asks the controller first."""
+        if refresh and callable(getattr(self.sdk, "get_err_warn_code", None)):
+            self.sdk.get_err_warn_code()
         error = getattr(self.sdk, "error_code", 0)
         if error:
             self.log.append(f"error_code {error} {where}")
-            raise _Abort(f"controller error_code {error} {where}")
+            raise _Abort(f"controller error_code {error} {where} ({describe_controller_code(error)})")
 
     def _stop(self, reason: str) -> None:
         """set_state(4): stop the arm now (attempted whatever the SDK raises)."""

@@ -1,0 +1,197 @@
+"""XArmExecutor end to end through the real xarm-python-sdk (`XArmAPI("127.0.0.1")`) and the simulated controller.
+
+The server binds the SDK's fixed ports on 127.0.0.1 (502 needs root); where it cannot, these tests skip. Each
+test starts and stops its own server and checks that no thread (server or SDK) outlives it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hairbot.assets import REPO_ROOT
+from hairbot.executors import XArmConfig, XArmExecutor
+from hairbot.executors.xarm import quiet_sdk
+from hairbot.robot import uf850_constants as uf850
+from hairbot.robot.controller_sim import ControllerConfig, ControllerSimError, ControllerSimServer, SimulatedController
+from hairbot.robot.controller_sim.controller import ERROR_COLLISION, ERROR_JOINT_LIMIT, STATE_STOPPED
+from hairbot.robot.plan import plan_stroke
+from hairbot.stroke import Stroke
+
+TIME_SCALE = 4.0
+"""The executor's clock runs this much faster than the wall clock in the stroke tests (8 s stroke in 2 s)."""
+
+
+@pytest.fixture(scope="module")
+def checked():
+    return plan_stroke(Stroke.load(REPO_ROOT / "scenes" / "strokes" / "example_stroke.json"))
+
+
+@pytest.fixture
+def sim_server():
+    """A simulated controller at home on 127.0.0.1 (report every 50 ms); stopped after the test, threads checked."""
+    quiet_sdk()
+    before = set(threading.enumerate())
+    server = ControllerSimServer(SimulatedController(ControllerConfig(report_period_s=0.05)))
+    try:
+        server.start()
+    except ControllerSimError as exc:
+        pytest.skip(f"cannot bind the xArm SDK's fixed ports on 127.0.0.1: {exc}")
+    try:
+        yield server
+    finally:
+        server.stop()
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and set(threading.enumerate()) - before:
+            time.sleep(0.05)
+        left = set(threading.enumerate()) - before
+        assert not left, f"threads left behind: {[t.name for t in left]}"
+
+
+def scaled_executor(**config) -> XArmExecutor:
+    """The real SDK through the default factory; the trajectory clock runs TIME_SCALE x faster."""
+    return XArmExecutor(
+        XArmConfig(ip="127.0.0.1", settle_s=0.05, **config),
+        clock=lambda: time.perf_counter() * TIME_SCALE,
+        sleep=lambda dt: time.sleep(dt / TIME_SCALE),
+    )
+
+
+def connected_arm():
+    from xarm.wrapper import XArmAPI
+
+    arm = XArmAPI("127.0.0.1", is_radian=False)
+    assert arm.connected
+    return arm
+
+
+def test_full_stroke_is_streamed_and_the_reported_angles_follow_it(sim_server, checked):
+    observer = connected_arm()  # a second client, reading the report stream as the executor streams
+    seen = []
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            seen.append((time.perf_counter() * TIME_SCALE, np.radians(observer.angles[:6])))
+            time.sleep(0.01)
+
+    sampler = threading.Thread(target=sample)
+    sampler.start()
+    try:
+        result = scaled_executor().execute(checked)
+    finally:
+        stop.set()
+        sampler.join()
+    assert result.completed, result.aborted_reason
+    assert result.samples_sent == len(checked.t)
+    # Every target arrived, in order, as sent (float32 on the wire), in radians.
+    targets = np.array([q for _, q in sim_server.controller.events.servo_targets])
+    np.testing.assert_allclose(targets, checked.q, atol=1e-5)
+    # The arm ended where the trajectory ends (within the lag left when the executor disconnects, which stops
+    # the simulated arm at once: 4x speed leaves ~0.2 deg), and the SDK's reports tracked it on the way (the lag,
+    # the report period and the time scale make a few degrees of tracking error; a wrong joint order or unit
+    # would not).
+    np.testing.assert_allclose(sim_server.controller.q, checked.q[-1], atol=math.radians(0.5))
+    moving = [q for _, q in seen if np.abs(q - checked.q[0]).max() > 0.05]
+    assert len(moving) > 10
+    dist = [np.abs(checked.q - q).max(axis=1).min() for q in moving]  # distance to the nearest planned sample
+    assert max(dist) < math.radians(5.0)
+    observer.disconnect()
+
+
+def test_reading_the_joint_angles_in_radians_and_degrees(sim_server):
+    arm = connected_arm()
+    code, rad = arm.get_servo_angle(is_radian=True)
+    code_deg, deg = arm.get_servo_angle(is_radian=False)
+    assert code == 0 and code_deg == 0 and len(rad) == 7
+    np.testing.assert_allclose(rad[:6], uf850.HOME_Q, atol=1e-5)
+    np.testing.assert_allclose(deg[:6], np.degrees(uf850.HOME_Q), atol=1e-3)
+    arm.disconnect()
+    executor = XArmExecutor(XArmConfig(ip="127.0.0.1"))
+    executor.connect()
+    try:
+        np.testing.assert_allclose(executor.read_joint_positions(), uf850.HOME_Q, atol=1e-5)
+    finally:
+        executor.disconnect()
+
+
+def test_controller_error_mid_stroke_aborts_stops_and_recovers(sim_server, checked):
+    controller = sim_server.controller
+    controller.after_servo_commands(40, lambda: controller.inject_error(ERROR_COLLISION))
+    result = scaled_executor().execute(checked)
+    assert not result.completed and result.samples_sent == 39
+    assert "C31 Collision Caused Abnormal Current" in result.aborted_reason
+    assert "set_state(4) -> 0" in result.log  # stopped first
+    assert result.recovered_to_safe_pose is True  # clean_error, enable, position mode, slow move back
+    np.testing.assert_allclose(controller.q, checked.q[0], atol=1e-3)
+    assert [code for _, code in controller.events.errors] == [ERROR_COLLISION] and controller.error_code == 0
+
+
+def test_emergency_stop_button_mid_stroke_leaves_the_arm_stopped(sim_server, checked):
+    controller = sim_server.controller
+    controller.after_servo_commands(30, controller.press_emergency_stop)
+    result = scaled_executor().execute(checked)
+    assert not result.completed and result.samples_sent == 29
+    assert "code 9" in result.aborted_reason and "not ready" in result.aborted_reason
+    assert result.recovered_to_safe_pose is False  # motion_enable is refused while the button is pressed
+    assert any("recovery failed" in line for line in result.log)
+    held = controller.q.copy()
+    time.sleep(0.1)
+    controller.advance()
+    assert controller.state == STATE_STOPPED and np.abs(controller.q - held).max() < 1e-9
+
+
+def test_sdk_emergency_stop_mid_stroke_stops_the_stream(sim_server, checked):
+    controller = sim_server.controller
+    executor = scaled_executor(retreat_on_abort=False)
+    pressed = threading.Event()
+    controller.after_servo_commands(30, pressed.set)
+
+    def press():  # the SDK's emergency_stop(), from another thread while the executor streams
+        if pressed.wait(5.0):
+            executor.sdk.emergency_stop()
+
+    presser = threading.Thread(target=press)
+    presser.start()
+    try:
+        result = executor.execute(checked)
+    finally:
+        presser.join()
+    assert not result.completed and 30 <= result.samples_sent < len(checked.t)
+    assert result.recovered_to_safe_pose is None  # retreat_on_abort=False: stopped, not moved
+    assert controller.state == STATE_STOPPED
+
+
+def test_a_target_beyond_the_joint_limits_raises_a_controller_error(sim_server):
+    from xarm.wrapper import XArmAPI
+
+    arm = XArmAPI("127.0.0.1", is_radian=True, check_joint_limit=False)  # skip the SDK's own check
+    try:
+        assert arm.motion_enable(True) == 0 and arm.set_mode(1) == 0 and arm.set_state(0) == 0
+        q = list(uf850.HOME_Q)
+        q[2] = uf850.JOINT_UPPER[2] + 0.01  # joint 3 just past its 3.5 deg upper limit
+        arm.set_servo_angle_j(q, is_radian=True)
+        assert sim_server.controller.error_code == ERROR_JOINT_LIMIT
+        assert sim_server.controller.state == STATE_STOPPED
+        assert arm.set_servo_angle_j(list(uf850.HOME_Q), is_radian=True) != 0  # refused until cleaned
+        assert arm.get_err_warn_code() == (0, [ERROR_JOINT_LIMIT, 0])
+    finally:
+        arm.disconnect()
+
+
+def test_a_servo_target_in_position_mode_moves_nothing(sim_server):
+    arm = connected_arm()
+    try:
+        assert arm.motion_enable(True) == 0 and arm.set_mode(0) == 0 and arm.set_state(0) == 0
+        q = np.degrees(uf850.HOME_Q)
+        q[0] += 1.0
+        assert arm.set_servo_angle_j(q.tolist(), is_radian=False) != 0
+        time.sleep(0.05)
+        sim_server.controller.advance()
+        np.testing.assert_allclose(sim_server.controller.q, uf850.HOME_Q, atol=1e-9)
+    finally:
+        arm.disconnect()
