@@ -71,7 +71,11 @@ def draw_loss_curves(
                 _dashed_line(image, a, b, color)
         for p in pts if dashed or len(pts) == 1 else ():
             cv2.circle(image, tuple(int(c) for c in p), 3, color, -1, cv2.LINE_AA)
-        cv2.line(image, (x1 - 150, legend_y), (x1 - 125, legend_y), color, 2)
+        start, end = np.array([x1 - 150, legend_y]), np.array([x1 - 125, legend_y])
+        if dashed:
+            _dashed_line(image, start, end, color, dash=4)
+        else:
+            cv2.line(image, tuple(int(c) for c in start), tuple(int(c) for c in end), color, 2)
         _text(image, name, (x1 - 118, legend_y + 4), 0.4)
         legend_y += 16
     return np.ascontiguousarray(image[..., ::-1])
