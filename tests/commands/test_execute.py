@@ -149,3 +149,50 @@ def test_robot_ip_without_execute_is_a_dry_run_from_the_measured_pose(monkeypatc
 def test_q_start_argument_errors(argv, capsys):
     code, _, err = run_cli(["--stroke", str(EXAMPLE), *argv], capsys)
     assert code != 0 and len(err.strip().splitlines()) == 1
+
+
+# -- against the simulated controller, through the real xArm SDK (skip where the SDK's ports cannot be bound) --
+from tests.executors.test_controller_sim import sim_server  # noqa: E402, F401  (the fixture)
+
+
+def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, capsys):  # noqa: F811
+    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
+    assert code == 0, err
+    n = len(sim_server.controller.events.servo_targets)
+    assert n > 100 and f"executed {n} samples" in out and "arm at 127.0.0.1" in out
+    for noise in ("SDK_VERSION", "ROBOT_IP", "[SDK]", "xArm is ready"):  # the SDK's prints and logs stay quiet
+        assert noise not in out and noise not in err
+    final = np.array(sim_server.controller.events.servo_targets[-1][1])
+    np.testing.assert_allclose(sim_server.controller.q, final, atol=np.radians(0.05))  # at rest at the end
+
+
+def test_execute_refused_at_the_prompt_moves_nothing(sim_server, monkeypatch, capsys):  # noqa: F811
+    monkeypatch.setattr("builtins.input", lambda prompt: "no")
+    code, out, _ = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute"], capsys)
+    assert code == 1 and "not confirmed; nothing moved" in out
+    assert sim_server.controller.events.servo_targets == []
+    np.testing.assert_allclose(sim_server.controller.q, uf850.HOME_Q, atol=1e-12)
+
+
+def test_connection_dropped_mid_stroke_is_one_line_and_leaves_the_arm_stopped(sim_server, capsys):  # noqa: F811
+    sim_server.controller.after_servo_commands(30, sim_server.drop_clients)
+    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert "aborted after 29 of" in lines[0] and "lost the connection to the controller at 127.0.0.1" in lines[0]
+    assert "arm stopped" in lines[0]
+    assert sim_server.controller.state == 4
+
+
+def test_execute_with_no_controller_listening_is_one_line(capsys):
+    import socket
+
+    with socket.socket() as probe:
+        probe.settimeout(0.5)
+        if probe.connect_ex(("127.0.0.1", 502)) == 0:
+            pytest.skip("something listens on 127.0.0.1:502")
+    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert "cannot connect to the controller at 127.0.0.1" in lines[0] and "cable" in lines[0]
+    assert "Traceback" not in err and "SDK_VERSION" not in out

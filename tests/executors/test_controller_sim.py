@@ -195,3 +195,66 @@ def test_a_servo_target_in_position_mode_moves_nothing(sim_server):
         np.testing.assert_allclose(sim_server.controller.q, uf850.HOME_Q, atol=1e-9)
     finally:
         arm.disconnect()
+
+
+def test_connect_to_an_unreachable_controller_is_one_line():
+    import socket
+
+    from hairbot.executors import ExecutionError
+
+    with socket.socket() as probe:
+        probe.settimeout(0.5)
+        if probe.connect_ex(("127.0.0.1", 502)) == 0:
+            pytest.skip("something listens on 127.0.0.1:502")
+    executor = XArmExecutor(XArmConfig(ip="127.0.0.1"))
+    with pytest.raises(ExecutionError) as info:
+        executor.connect()
+    message = str(info.value)
+    assert "\n" not in message and "127.0.0.1" in message and "connect socket failed" in message
+    assert "cable" in message and "switched on" in message
+
+
+def test_controller_sim_command_serves_until_stopped(capsys):
+    """`hairbot controller-sim --port-offset N` (no root needed): one line, then a raw GET_VERSION round trip."""
+    import argparse
+    import socket
+    import struct
+
+    from hairbot.commands import controller_sim
+
+    offset = 20000
+    args = argparse.Namespace(host="127.0.0.1", port_offset=offset, lag_ms=20.0, report_hz=5.0, q_start=None)
+    stop = threading.Event()
+    errors = []
+
+    def serve():
+        try:
+            controller_sim.run(args, stop)
+        except ControllerSimError as exc:
+            errors.append(exc)
+
+    thread = threading.Thread(target=serve)
+    thread.start()
+    try:
+        reply = b""
+        with socket.socket() as sock:
+            sock.settimeout(2.0)
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline and not errors:
+                if sock.connect_ex(("127.0.0.1", 502 + offset)) == 0:
+                    break
+                time.sleep(0.05)
+            if errors:
+                pytest.skip(f"cannot bind the offset ports: {errors[0]}")
+            sock.sendall(struct.pack(">HHHB", 7, 2, 1, 1))  # trans 7, protocol 2, GET_VERSION
+            while len(reply) < 6 or len(reply) < 6 + struct.unpack(">H", reply[4:6])[0]:
+                reply += sock.recv(1024)
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+    assert not thread.is_alive()
+    trans, prot, length, register = struct.unpack(">HHHB", reply[:7])
+    assert (trans, prot, register, length) == (7, 2, 1, 42)
+    assert reply[8:].rstrip(b"\0").decode().startswith("6,12,") and b"v2.6.0" in reply
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and f"commands {502 + offset}" in out[0] and "Ctrl-C" in out[0]

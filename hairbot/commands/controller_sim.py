@@ -1,0 +1,77 @@
+"""`hairbot controller-sim`: a simulated UFactory 850 controller for xarm-python-sdk, in the foreground.
+
+    hairbot controller-sim                      # 127.0.0.1: commands on 502, reports on 30001-30003 (root)
+    hairbot execute --stroke scenes/strokes/example_stroke.json --robot-ip 127.0.0.1 --execute --yes
+
+It prints one line saying where it listens and runs until Ctrl-C. The SDK's ports are fixed, so an SDK client
+needs `--port-offset 0` (the default) and the server root rights for port 502; `--port-offset N` shifts every
+port by N, for other clients. The model (first-order lag, joint limits, mode/state machine, errors) is
+`hairbot.robot.controller_sim.controller`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import threading
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "controller-sim",
+        help="run a simulated xArm controller that the real xArm SDK can connect to",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument(
+        "--port-offset", type=int, default=0, help="add this to every port (the xArm SDK only reaches offset 0)"
+    )
+    p.add_argument("--lag-ms", type=float, default=20.0, help="time constant of the joints' first-order lag (ms)")
+    p.add_argument("--report-hz", type=float, default=5.0, help="report packets per second (default 5)")
+    p.add_argument(
+        "--q-start",
+        default=None,
+        metavar="Q1,...,Q6",
+        help="joint angles at start-up in radians (default: the home pose)",
+    )
+    p.set_defaults(func=run)
+
+
+def _config(args: argparse.Namespace):
+    from hairbot.errors import ConfigError
+    from hairbot.robot.controller_sim import ControllerConfig
+
+    if not (0 <= args.port_offset <= 65535 - 30003):
+        raise ConfigError(f"--port-offset: expected 0..{65535 - 30003}, got {args.port_offset}")
+    if not (args.report_hz > 0):
+        raise ConfigError(f"--report-hz: expected a rate > 0, got {args.report_hz}")
+    kwargs = {"lag_tau_s": args.lag_ms / 1000.0, "report_period_s": 1.0 / args.report_hz}
+    if args.q_start is not None:
+        try:
+            kwargs["q0_rad"] = tuple(float(v) for v in args.q_start.split(","))
+        except ValueError:
+            raise ConfigError(f"--q-start: expected 6 comma-separated radians, got {args.q_start!r}") from None
+    config = ControllerConfig(**kwargs)
+    config.validate()
+    return config
+
+
+def run(args: argparse.Namespace, stop: threading.Event | None = None) -> int:
+    """Serve until Ctrl-C (or until `stop` is set, for tests)."""
+    from hairbot.robot.controller_sim import ControllerSimServer, SimulatedController
+
+    server = ControllerSimServer(SimulatedController(_config(args)), host=args.host, port_offset=args.port_offset)
+    server.start()
+    try:
+        q = ", ".join(f"{math.degrees(v):.1f}" for v in server.controller.q)
+        print(f"{server.describe()}; arm at ({q}) deg; Ctrl-C to stop", flush=True)
+        stop = stop or threading.Event()
+        while not stop.wait(0.2):
+            pass
+    except KeyboardInterrupt:
+        print("controller-sim: stopped", file=sys.stderr)
+    finally:
+        server.stop()
+    return 0
