@@ -275,6 +275,8 @@ class XArmExecutor(Executor):
             _, angles = self._call("get_servo_angle", is_radian=True)
         except _Abort as exc:
             raise ExecutionError(f"xarm: reading the joint angles failed: {exc.reason}") from None
+        except Exception as exc:  # the SDK raised (a lost connection, ...): one line, not a traceback
+            raise ExecutionError(f"xarm: reading the joint angles failed: the SDK raised {exc!r}") from None
         angles = np.asarray(angles, dtype=np.float64)[: uf850.NUM_JOINTS]
         if angles.shape != (uf850.NUM_JOINTS,) or not np.isfinite(angles).all():
             raise ExecutionError(f"xarm: expected 6 finite joint angles from get_servo_angle, got {angles!r}")
