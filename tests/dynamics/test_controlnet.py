@@ -62,7 +62,7 @@ def test_a_training_step_moves_the_motion_path_only(conditioning):
     frozen = {k: v.clone() for k, v in ae.state_dict().items()}
     motion_path = {k: v.clone() for k, v in model.state_dict().items() if not k.startswith("autoencoder.")}
     assert all(not p.requires_grad for p in ae.parameters())
-    optimiser = torch.optim.Adam(model.trainable_parameters(), lr=1e-2)
+    optimiser = torch.optim.Adam(model.parameters(), lr=1e-2)  # all of them: frozen ones get no gradient
     for _ in range(2):  # the second step reaches the layers behind the zero-initialised ones
         _, losses = model(tiny_states(2, seed=7), tiny_motion_map(2), target=tiny_states(2, seed=8))
         optimiser.zero_grad()
