@@ -87,7 +87,15 @@ def test_pretrain_then_dynamics_with_the_autoencoder_frozen(tmp_path, fake_data,
     ]
     code, out, err = run_cli(argv, capsys)
     assert code == 0, err
-    assert json.loads(out)["task"] == "dynamics"
+    summary = json.loads(out)
+    assert summary["task"] == "dynamics" and summary["model"] == str(dyn / "model")
+    from hairbot.dynamics.learned import LearnedDynamics
+
+    exported = LearnedDynamics.load(dyn / "model")
+    assert exported.config == TINY
+    final = load_checkpoint(dyn).model_state()
+    for key, value in exported.model.state_dict().items():
+        assert torch.equal(value, final[key]), key
 
     a, b = load_checkpoint(pre).model_state(), load_checkpoint(dyn).model_state()
     for key, value in a.items():

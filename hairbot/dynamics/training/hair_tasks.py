@@ -7,7 +7,8 @@
 Items are those of `hairbot.data.StateDataset` (occupancy, orientation) and `TransitionDataset` (the same plus
 next_occupancy, next_orientation and motion), on the model's grid. In phase 2 every autoencoder tensor is
 frozen (requires_grad=False, codebooks fixed, kept in eval mode by `LatentEditor.train`); only the motion path
-trains. It starts from a phase-1 run's newest checkpoint (`pretrained_autoencoder`).
+trains. It starts from a phase-1 run's newest checkpoint (`pretrained_autoencoder`), and at the end of the run
+the loop writes the model to RUN_DIR/model (`DynamicsTask.export`), which `LearnedDynamics.load` reads.
 """
 
 from __future__ import annotations
@@ -77,6 +78,12 @@ class DynamicsTask:
     def loss(self, batch: dict) -> dict[str, torch.Tensor]:
         _, losses = self.model(batch["x"], batch["motion"], batch["target"], self.loss_config)
         return losses
+
+    def export(self, folder: Path) -> Path:
+        """The trained model as `hairbot.dynamics.weights` files: `LearnedDynamics.load(folder)` reads them."""
+        from hairbot.dynamics.weights import save_model
+
+        return save_model(self.model, folder)
 
 
 def pretrained_autoencoder(run_dir: str | Path, config: DynamicsModelConfig) -> dict[str, torch.Tensor]:

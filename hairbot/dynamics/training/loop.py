@@ -76,7 +76,8 @@ def train(
     on_step: Callable[[int], None] | None = None,
 ) -> dict:
     """Train `make_task()`'s model on `train_set` up to `config.steps` optimiser steps, writing log.csv,
-    loss.png, config.json and checkpoints into `run_dir`; `resume` continues from its newest checkpoint.
+    loss.png, config.json and checkpoints into `run_dir` (and, for a task with `export(folder)`, its model into
+    `run_dir/model` at the end); `resume` continues from its newest checkpoint.
     `on_step(step)` is called after each step (tests stop a run with it). Returns the run's summary."""
     config = config.validate()
     run = setup(make_task, train_set, config, Path(run_dir), resume)
@@ -117,6 +118,7 @@ def train(
         if on_step is not None:
             on_step(run.step)
     bar.close()
+    exported = export(run)
     total = time.perf_counter() - started
     done = run.step - run.start_step
     return {
@@ -133,7 +135,16 @@ def train(
         "checkpoint": str(checkpoint) if checkpoint else None,
         "log": str(log.csv_path),
         "plot": str(log.png_path),
+        "model": str(exported) if exported else None,
     }
+
+
+def export(run: Run) -> Path | None:
+    """Rank 0: the task's `export(folder)`, if it has one, into RUN_DIR/model (a usable model file set)."""
+    save = getattr(run.task, "export", None)
+    if save is None or not run.ctx.is_main:
+        return None
+    return save(run.run_dir / "model")
 
 
 def setup(make_task: Callable[[], Task], train_set: Dataset, config: TrainConfig, run_dir: Path, resume: bool) -> Run:

@@ -5,7 +5,8 @@ A phase plugs in by building a `Task` and its datasets (`hairbot.dynamics.traini
 rest (seeding, accumulation, autocast, clipping, DDP, logging, checkpoints). The optimiser sees the model's
 parameters with `requires_grad=True` only, so a phase freezes a part by setting `requires_grad_(False)` on it
 before training (ControlNet phase: every pre-trained component). A model whose frozen parts must stay in eval
-mode (batch statistics, EMA codebooks) overrides `nn.Module.train(mode)` to keep them so.
+mode (batch statistics, EMA codebooks) overrides `nn.Module.train(mode)` to keep them so. A task may also have
+`export(folder) -> Path`, called on rank 0 after the last step to write the trained model for its users.
 """
 
 from __future__ import annotations
