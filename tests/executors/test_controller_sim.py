@@ -22,6 +22,8 @@ from hairbot.robot.controller_sim.controller import ERROR_COLLISION, ERROR_JOINT
 from hairbot.robot.plan import plan_stroke
 from hairbot.stroke import Stroke
 
+pytestmark = pytest.mark.filterwarnings("ignore:The 'warn' method is deprecated:DeprecationWarning")  # the SDK's
+
 TIME_SCALE = 4.0
 """The executor's clock runs this much faster than the wall clock in the stroke tests (8 s stroke in 2 s)."""
 
@@ -55,7 +57,7 @@ def sim_server():
 def scaled_executor(**config) -> XArmExecutor:
     """The real SDK through the default factory; the trajectory clock runs TIME_SCALE x faster."""
     return XArmExecutor(
-        XArmConfig(ip="127.0.0.1", settle_s=0.05, **config),
+        XArmConfig(ip="127.0.0.1", settle_s=0.05, max_lateness_s=0.05 * TIME_SCALE, **config),
         clock=lambda: time.perf_counter() * TIME_SCALE,
         sleep=lambda dt: time.sleep(dt / TIME_SCALE),
     )
@@ -139,6 +141,20 @@ def test_emergency_stop_button_mid_stroke_leaves_the_arm_stopped(sim_server, che
     assert "code 9" in result.aborted_reason and "not ready" in result.aborted_reason
     assert result.recovered_to_safe_pose is False  # motion_enable is refused while the button is pressed
     assert any("recovery failed" in line for line in result.log)
+    held = controller.q.copy()
+    time.sleep(0.1)
+    controller.advance()
+    assert controller.state == STATE_STOPPED and np.abs(controller.q - held).max() < 1e-9
+
+
+def test_connection_dropped_mid_stroke_aborts_and_the_arm_stays_stopped(sim_server, checked):
+    controller = sim_server.controller
+    controller.after_servo_commands(30, sim_server.drop_clients)
+    result = scaled_executor().execute(checked)
+    assert not result.completed and result.samples_sent == 29
+    assert "lost the connection to the controller at 127.0.0.1" in result.aborted_reason
+    assert "\n" not in result.aborted_reason
+    assert result.recovered_to_safe_pose is False  # nothing to recover through: the arm stays stopped
     held = controller.q.copy()
     time.sleep(0.1)
     controller.advance()
@@ -258,3 +274,59 @@ def test_controller_sim_command_serves_until_stopped(capsys):
     assert reply[8:].rstrip(b"\0").decode().startswith("6,12,") and b"v2.6.0" in reply
     out = capsys.readouterr().out.strip().splitlines()
     assert len(out) == 1 and f"commands {502 + offset}" in out[0] and "Ctrl-C" in out[0]
+
+
+def _model(clock):
+    from hairbot.robot.controller_sim.protocol import Reg, Request
+
+    controller = SimulatedController(ControllerConfig(), clock=clock)
+
+    def send(register, params=b""):
+        return controller.handle(Request(1, 2, register, bytes(params)))
+
+    return controller, send, Reg
+
+
+def test_the_joints_follow_a_servo_step_with_the_documented_lag():
+    from hairbot.robot.controller_sim.protocol import Status, floats
+
+    now = [100.0]
+    controller, send, Reg = _model(lambda: now[0])
+    status, _ = send(Reg.MOVE_SERVOJ, floats(uf850.HOME_Q, 7) + floats([], 3))
+    assert status & Status.INVALID and status & Status.NOT_READY  # position mode, motors off: refused
+    send(Reg.MOTION_EN, [8, 1])
+    send(Reg.SET_MODE, [1, 0])
+    assert controller.mode == 0  # a mode change waits for set_state(0)
+    send(Reg.SET_STATE, [0])
+    assert controller.mode == 1 and controller.state == 2
+    target = uf850.HOME_Q + np.array([0.1, 0, 0, 0, 0, 0])
+    status, _ = send(Reg.MOVE_SERVOJ, floats(target, 7) + floats([], 3))
+    assert status == 0
+    tau = controller.config.lag_tau_s
+    now[0] += tau
+    controller.advance()
+    assert controller.state == 1
+    assert abs((controller.q[0] - uf850.HOME_Q[0]) / 0.1 - (1 - math.exp(-1))) < 0.03  # 63 % after one tau
+    now[0] += 10 * tau
+    controller.advance()
+    np.testing.assert_allclose(controller.q, target, atol=1e-5)
+
+
+def test_a_planned_joint_move_is_a_synchronous_trapezoid():
+    from hairbot.robot.controller_sim.protocol import floats
+
+    now = [100.0]
+    controller, send, Reg = _model(lambda: now[0])
+    send(Reg.MOTION_EN, [8, 1])
+    send(Reg.SET_STATE, [0])
+    target = uf850.HOME_Q + np.array([0.5, -0.25, 0, 0, 0, 0])
+    send(Reg.MOVE_JOINT, floats(target, 7) + floats([0.5, 5.0, 0.0], 3))  # 0.5 rad/s, 5 rad/s^2
+    duration = 0.5 / 0.5 + 0.5 / 5.0  # cruise + one ramp: 1.1 s for the 0.5 rad of joint 1
+    now[0] += duration / 2
+    controller.advance()
+    halfway = (controller.q - uf850.HOME_Q)[:2] / np.array([0.5, -0.25])
+    np.testing.assert_allclose(halfway, 0.5, atol=0.03)  # both joints halfway (within the lag) at half time
+    now[0] += duration / 2 + 0.3
+    controller.advance()
+    np.testing.assert_allclose(controller.q, target, atol=1e-4)
+    assert controller.state == 2

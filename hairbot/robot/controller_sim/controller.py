@@ -160,10 +160,16 @@ class SimulatedController:
             now = self._clock()
             dt = self.config.cycle_s
             alpha = 1.0 - math.exp(-dt / self.config.lag_tau_s)
-            while self._t + dt <= now:
-                self._t += dt
-                self._plan_reference(self._t)
+            cycles = int((now - self._t) / dt + 1e-9)  # whole cycles (the epsilon: float rounding of now)
+            t0 = self._t
+            if not self._moves and np.abs(self.q_ref - self.q).max() < 1e-12:
+                cycles_to_run = 0  # at rest: nothing to integrate
+            else:
+                cycles_to_run = cycles
+            for k in range(1, cycles_to_run + 1):
+                self._plan_reference(t0 + k * dt)
                 self.q += (self.q_ref - self.q) * alpha
+            self._t = t0 + cycles * dt
 
     def _plan_reference(self, t: float) -> None:
         if not self._moves or not self._can_move():
@@ -205,7 +211,8 @@ class SimulatedController:
         self.events.errors.append((self._clock(), code))
         self._stop()
 
-    def _status(self, invalid: bool = False) -> int:
+    def status_byte(self, invalid: bool = False) -> int:
+        """The status byte of a response now (protocol.Status bits)."""
         status = Status.INVALID if invalid else 0
         if self.error_code:
             status |= Status.ERROR
@@ -282,65 +289,66 @@ class SimulatedController:
             self.advance()
             handler = self._HANDLERS.get(request.register)
             if handler is None:
-                return self._status(invalid=True), b""
+                return self.status_byte(invalid=True), b""
             return handler(self, request.params, feedback)
 
     def _get_version(self, params, feedback):
-        return self._status(), self.config.version_string.encode("ascii").ljust(40, b"\0")
+        return self.status_byte(), self.config.version_string.encode("ascii").ljust(40, b"\0")
 
     def _get_robot_sn(self, params, feedback):
-        return self._status(), f"{self.config.robot_sn}\0{self.config.control_box_sn}".encode("ascii").ljust(40, b"\0")
+        text = f"{self.config.robot_sn}\0{self.config.control_box_sn}"
+        return self.status_byte(), text.encode("ascii").ljust(40, b"\0")
 
     def _get_state(self, params, feedback):
-        return self._status(), bytes([self.state])
+        return self.status_byte(), bytes([self.state])
 
     def _get_cmdnum(self, params, feedback):
-        return self._status(), struct.pack(">H", len(self._moves))
+        return self.status_byte(), struct.pack(">H", len(self._moves))
 
     def _get_error(self, params, feedback):
-        return self._status(), bytes([self.error_code, self.warn_code])
+        return self.status_byte(), bytes([self.error_code, self.warn_code])
 
     def _clean_error(self, params, feedback):
         if not self._estop_pressed:
             self.error_code = 0
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _clean_warn(self, params, feedback):
         self.warn_code = 0
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _motion_enable(self, params, feedback):
         if len(params) < 2:
-            return self._status(invalid=True), b""
+            return self.status_byte(invalid=True), b""
         if self._estop_pressed:
-            return self._status(invalid=True), b""
+            return self.status_byte(invalid=True), b""
         self.enabled = bool(params[1])  # params[0]: 8 = all joints (per-joint enabling is not modelled)
         if not self.enabled:
             self._stop()
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _set_mode(self, params, feedback):
         if not params or params[0] not in (MODE_POSITION, MODE_SERVO):
-            return self._status(invalid=True), b""  # modes 2 (teach), 4-7 (velocity, online): not modelled
+            return self.status_byte(invalid=True), b""  # modes 2 (teach), 4-7 (velocity, online): not modelled
         self._pending_mode = params[0]
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _set_state(self, params, feedback):
         if not params or params[0] not in (0, STATE_PAUSED, STATE_STOPPED):
-            return self._status(invalid=True), b""
+            return self.status_byte(invalid=True), b""
         value = params[0]
         if value == STATE_STOPPED:
             self._stop()
         elif value == 0:
             if self.error_code or not self.enabled:
-                return self._status(invalid=True), b""  # refused: the arm stays stopped
+                return self.status_byte(invalid=True), b""  # refused: the arm stays stopped
             if self._pending_mode != self.mode:
                 self.mode = self._pending_mode
                 self._moves.clear()
             self._requested_state = 0
         else:
             self._requested_state = STATE_PAUSED
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _check_limits(self, q: np.ndarray) -> bool:
         tol = self.config.limit_tolerance_rad
@@ -358,35 +366,35 @@ class SimulatedController:
         target = np.array(parse_floats(params, 7)[: uf850.NUM_JOINTS])
         self.events.servo_targets.append((self._clock(), target))
         if self.mode != MODE_SERVO:
-            return self._status(invalid=True), b""
+            return self.status_byte(invalid=True), b""
         if not self._can_move():
-            return self._status(), b""  # NOT_READY / ERROR in the status: ignored
+            return self.status_byte(), b""  # NOT_READY / ERROR in the status: ignored
         if self._check_limits(target):
             if np.abs(target - self.q).max() > self.config.servo_max_step_rad:
                 self._raise_error(ERROR_SPEED_LIMIT)
             else:
                 self.q_ref = target
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _move_joint(self, params, feedback):
         values = parse_floats(params, 10)  # 7 angles rad, speed rad/s, acc rad/s^2, mvtime
         target = np.array(values[: uf850.NUM_JOINTS])
         if self.mode != MODE_POSITION or not (values[7] > 0 and values[8] > 0):
-            return self._status(invalid=True), b""
+            return self.status_byte(invalid=True), b""
         if not self._can_move():
-            return self._status(), b""
+            return self.status_byte(), b""
         if self._check_limits(target):
             self._moves.append(_Move(target, float(values[7]), float(values[8]), feedback))
-        return self._status(), b""
+        return self.status_byte(), b""
 
     def _get_joint_pos(self, params, feedback):
-        return self._status(), floats(self.q, 7)
+        return self.status_byte(), floats(self.q, 7)
 
     def _get_tcp_pose(self, params, feedback):
-        return self._status(), floats(self._tcp_pose(), 6)
+        return self.status_byte(), floats(self._tcp_pose(), 6)
 
     def _ok(self, params, feedback):
-        return self._status(), b""
+        return self.status_byte(), b""
 
     _HANDLERS = {
         Reg.GET_VERSION: _get_version,

@@ -198,7 +198,7 @@ class ControllerSimServer:
         if request.register == Reg.MOVE_JOINT and conn.feedback_type & FEEDBACK_MOTION_FINISH:
 
             def feedback(code: int, request=request) -> None:
-                status = self.controller._status()
+                status = self.controller.status_byte()
                 conn.send(encode_feedback(request.trans_id, request.prot_id, request.register, status, code, _us()))
 
         status, payload = self.controller.handle(request, feedback)
