@@ -8,7 +8,9 @@
 
 --config is a preset name (toy, pretrain-cpu, pretrain, dynamics-cpu, dynamics), a JSON file of TrainConfig
 fields or an inline JSON object; {"preset": NAME, ...} overrides a preset. Its `model` names the dynamics model
-preset (cpu-small, paper, tiny): the dataset must be on that model's grid. --steps and --device override the
+preset (cpu-small, paper, tiny): the dataset must be on that model's grid (cpu-small: generate it with
+--config holding {"grid": {"shape": [32, 32, 64], "voxel_m": 0.0105, "origin_m": [-0.168, -0.184, -0.5]}};
+paper: the default grid). --steps and --device override the
 config; a resumed run may change them (and the log/checkpoint/eval intervals), nothing else. The run folder
 gets config.json, log.csv, loss.png and checkpoints/ (see hairbot/dynamics/training/checkpoint.py).
 """
