@@ -38,6 +38,7 @@ import contextlib
 import io
 import logging
 import math
+import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -248,11 +249,14 @@ class XArmExecutor(Executor):
         """Connect the SDK object if it is not connected yet (then this executor also disconnects it)."""
         sdk = self.sdk
         if not getattr(sdk, "connected", False):
+            default_timeout = socket.getdefaulttimeout()
             try:
                 sdk.connect()
                 problem = "" if getattr(sdk, "connected", False) else "the SDK reports no connection"
             except Exception as exc:  # the SDK raises a bare Exception('connect socket failed'), ...
                 problem = str(exc) or type(exc).__name__
+            finally:  # the SDK sets a process-wide 1 s default socket timeout: give the process its own back
+                socket.setdefaulttimeout(default_timeout)
             self.log.append("connect" + (f" failed: {problem}" if problem else ""))
             if problem:
                 ip = self.config.ip or "the controller"

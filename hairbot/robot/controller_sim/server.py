@@ -35,6 +35,8 @@ from hairbot.robot.controller_sim.protocol import (
 
 POLL_S = 0.05
 """How often blocked threads look at the stop flag, s."""
+HEARTBEAT_REGISTER = 0
+"""The SDK's heartbeat frame (comm/socket_port.py HeartBeatThread) carries register 0."""
 SEND_TIMEOUT_S = 1.0
 """A send that cannot complete in this long drops the connection."""
 
@@ -192,6 +194,8 @@ class ControllerSimServer:
             self.controller.on_disconnect()
 
     def _answer(self, conn: _Connection, request: Request) -> bool:
+        if request.register == HEARTBEAT_REGISTER:
+            return True  # the SDK's optional heartbeat (enable_heartbeat=True): no reply
         if request.register == Reg.SET_FEEDBACK_TYPE and request.params:
             conn.feedback_type = request.params[0]
         feedback = None
