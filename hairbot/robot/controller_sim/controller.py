@@ -15,8 +15,9 @@ supplies the report packets. Everything is in joint space (no dynamics, no colli
   and the right mode; otherwise they are refused (status NOT_READY or INVALID) and nothing moves.
 - Joint limits are those of `hairbot.robot.uf850_constants` (= the SDK's XARM6_X12 table). A target beyond them
   raises controller error C23 ("Joints Angle Exceed Limit"); a servo target more than `servo_max_step_rad`
-  from where the arm is raises C24 ("Speed Exceeds Limit"). Any error stops the arm (state 4); `clean_error`
-  clears it unless its cause persists (the emergency stop button), then `motion_enable` + `set_state(0)`.
+  from where the arm is raises C24 ("Speed Exceeds Limit"). Any error stops the arm (state 4) and refuses
+  `set_state(0)` until `clean_error`; then `motion_enable` + `set_state(0)` make it ready again. The emergency
+  stop button (`press_emergency_stop`) turns the motors off and refuses `motion_enable` until it is released.
 - `set_state(4)` stops the arm where it is (the reference is frozen; no deceleration ramp is modelled); the
   loss of the command connection does the same (`on_disconnect`).
 
@@ -167,14 +168,17 @@ class SimulatedController:
             else:
                 cycles_to_run = cycles
             for k in range(1, cycles_to_run + 1):
-                self._plan_reference(t0 + k * dt)
+                self._plan_reference(t0 + k * dt, dt)
                 self.q += (self.q_ref - self.q) * alpha
             self._t = t0 + cycles * dt
 
-    def _plan_reference(self, t: float) -> None:
-        if not self._moves or not self._can_move():
+    def _plan_reference(self, t: float, dt: float) -> None:
+        if not self._moves:
             return
         move = self._moves[0]
+        if not self._can_move():  # paused: the move's clock waits too
+            move.t0 += dt
+            return
         if move.start is None:
             move.start, move.t0 = self.q_ref.copy(), t
         distance = float(np.abs(move.target - move.start).max())  # the slowest joint sets the pace
@@ -201,10 +205,13 @@ class SimulatedController:
         """Stop where the arm is: freeze the reference, discard queued moves."""
         self._requested_state = STATE_STOPPED
         self.q_ref = self.q.copy()
+        self._discard_moves()
+
+    def _discard_moves(self) -> None:
         moves, self._moves = self._moves, []
         for move in moves:
             if move.on_finish is not None:
-                move.on_finish(2)
+                move.on_finish(2)  # feedback code 2: discarded
 
     def _raise_error(self, code: int) -> None:
         self.error_code = code
@@ -230,6 +237,7 @@ class SimulatedController:
             self._raise_error(int(code))
 
     def inject_warning(self, code: int) -> None:
+        """The controller raises warning `code` (e.g. 11, its command cache is full); nothing stops."""
         with self._lock:
             self.warn_code = int(code)
 
@@ -242,6 +250,7 @@ class SimulatedController:
             self._stop()
 
     def release_emergency_stop(self) -> None:
+        """Release the button: `motion_enable` works again (the arm stays stopped until enabled and set ready)."""
         with self._lock:
             self._estop_pressed = False
 
@@ -344,7 +353,7 @@ class SimulatedController:
                 return self.status_byte(invalid=True), b""  # refused: the arm stays stopped
             if self._pending_mode != self.mode:
                 self.mode = self._pending_mode
-                self._moves.clear()
+                self._discard_moves()
             self._requested_state = 0
         else:
             self._requested_state = STATE_PAUSED
