@@ -73,6 +73,9 @@ def connected_arm():
 
 def test_full_stroke_is_streamed_and_the_reported_angles_follow_it(sim_server, checked):
     observer = connected_arm()  # a second client, reading the report stream as the executor streams
+    deadline = time.monotonic() + 2.0  # `angles` reads all zeros until the first report packet has arrived
+    while time.monotonic() < deadline and not np.allclose(np.radians(observer.angles[:6]), uf850.HOME_Q, atol=1e-4):
+        time.sleep(0.01)
     seen = []
     stop = threading.Event()
 
@@ -330,3 +333,18 @@ def test_a_planned_joint_move_is_a_synchronous_trapezoid():
     controller.advance()
     np.testing.assert_allclose(controller.q, target, atol=1e-4)
     assert controller.state == 2
+
+
+def test_an_injected_warning_is_reported_named_and_cleaned(sim_server):
+    from hairbot.executors.xarm import describe_controller_code
+
+    arm = connected_arm()
+    try:
+        sim_server.controller.inject_warning(11)
+        assert arm.get_err_warn_code() == (0, [0, 11])
+        assert describe_controller_code(warn=11) == "W11 Current controller cache is full"
+        assert describe_controller_code(error=31, warn=11).startswith("C31 Collision Caused Abnormal Current; W11")
+        assert describe_controller_code(error=99) == "C99 Other Errors"  # the SDK table's fallback
+        assert arm.clean_warn() == 0 and arm.get_err_warn_code() == (0, [0, 0])
+    finally:
+        arm.disconnect()
