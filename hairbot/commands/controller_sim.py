@@ -3,16 +3,17 @@
     hairbot controller-sim                      # 127.0.0.1: commands on 502, reports on 30001-30003 (root)
     hairbot execute --stroke scenes/strokes/example_stroke.json --robot-ip 127.0.0.1 --execute --yes
 
-It prints one line saying where it listens and runs until Ctrl-C. The SDK's ports are fixed, so an SDK client
-needs `--port-offset 0` (the default) and the server root rights for port 502; `--port-offset N` shifts every
-port by N, for other clients. The model (first-order lag, joint limits, mode/state machine, errors) is
-`hairbot.robot.controller_sim.controller`.
+It prints one line saying where it listens and runs until Ctrl-C (or `kill PID`: SIGTERM). The SDK's ports are
+fixed, so an SDK client needs `--port-offset 0` (the default) and the server root rights for port 502;
+`--port-offset N` shifts every port by N, for other clients. The model (first-order lag, joint limits,
+mode/state machine, errors) is `hairbot.robot.controller_sim.controller`.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 
@@ -59,19 +60,25 @@ def _config(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace, stop: threading.Event | None = None) -> int:
-    """Serve until Ctrl-C (or until `stop` is set, for tests)."""
+    """Serve until Ctrl-C or SIGTERM (or until `stop` is set, for tests)."""
     from hairbot.robot.controller_sim import ControllerSimServer, SimulatedController
 
     server = ControllerSimServer(SimulatedController(_config(args)), host=args.host, port_offset=args.port_offset)
     server.start()
+    stop = stop or threading.Event()
+    previous = None
+    if threading.current_thread() is threading.main_thread():  # `kill PID` (a background job ignores Ctrl-C)
+        previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
     try:
         q = ", ".join(f"{math.degrees(v):.1f}" for v in server.controller.q)
         print(f"{server.describe()}; arm at ({q}) deg; Ctrl-C to stop", flush=True)
-        stop = stop or threading.Event()
         while not stop.wait(0.2):
             pass
     except KeyboardInterrupt:
-        print("controller-sim: stopped", file=sys.stderr)
+        pass
     finally:
         server.stop()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    print("controller-sim: stopped", file=sys.stderr)
     return 0
