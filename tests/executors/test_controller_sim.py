@@ -348,3 +348,39 @@ def test_an_injected_warning_is_reported_named_and_cleaned(sim_server):
         assert arm.clean_warn() == 0 and arm.get_err_warn_code() == (0, [0, 0])
     finally:
         arm.disconnect()
+
+
+def test_protocol_frames_split_and_the_report_matches_the_sdks_layout():
+    import struct
+
+    from hairbot.robot.controller_sim.protocol import (
+        REPORT_RICH_PORT,
+        REPORT_SIZES,
+        ReportFields,
+        Request,
+        encode_response,
+        report_packet,
+        split_requests,
+    )
+
+    frames = struct.pack(">HHHB", 1, 2, 1, 13) + struct.pack(">HHHBB", 2, 3, 2, 12, 4)  # GET_STATE, SET_STATE(4)
+    requests, rest = split_requests(frames + b"\x00\x03")  # and the start of a third frame
+    assert requests == [Request(1, 2, 13, b""), Request(2, 3, 12, b"\x04")] and rest == b"\x00\x03"
+    assert encode_response(requests[1], 0x10, b"\x07") == struct.pack(">HHHBBB", 2, 3, 3, 12, 0x10, 7)
+
+    quiet_sdk()
+    from xarm.x3.report import ReportDataStructure  # the SDK's own description of the rich report
+
+    angles = tuple(float(a) for a in uf850.HOME_Q) + (0.0,)
+    fields = ReportFields(
+        state=2, mode=1, cmd_num=3, angles_rad=angles, tcp_pose=(351.0, 0.0, 646.0, math.pi, 0.0, 0.0),
+        motors_enabled=True, error_code=31, warn_code=11, robot_type=12, axis=6,
+    )  # fmt: skip
+    packet = report_packet(fields, REPORT_SIZES[REPORT_RICH_PORT])
+    report = ReportDataStructure.create(REPORT_RICH_PORT, is_radian=True)
+    report.update(packet)
+    assert report.data_size == len(packet) == 245 and report.state_mode == (1 << 4) | 2 and report.cmd_num == 3
+    np.testing.assert_allclose(report.actual_joint_angle, angles, atol=1e-6)
+    np.testing.assert_allclose(report.actual_tcp_pose[:3], [351.0, 0.0, 646.0], atol=1e-3)
+    assert (report.error_code, report.warn_code, report.robot_type, report.robot_axis) == (31, 11, 12, 6)
+    assert report.motor_enable_status == 0xFF and report.collision_sens in range(6)
