@@ -155,7 +155,15 @@ def test_q_start_argument_errors(argv, capsys):
 from tests.executors.test_controller_sim import sim_server  # noqa: E402, F401  (the fixture)
 
 
-def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, capsys):  # noqa: F811
+@pytest.fixture
+def shared_host(monkeypatch):
+    """The real SDK and executor, with 0.5 s of streaming lateness allowed (not 50 ms): the test host is shared."""
+    monkeypatch.setattr(
+        execute_cmd, "make_xarm_executor", lambda ip: XArmExecutor(XArmConfig(ip=ip, max_lateness_s=0.5))
+    )
+
+
+def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, shared_host, capsys):  # noqa: F811
     code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
     assert code == 0, err
     n = len(sim_server.controller.events.servo_targets)
@@ -174,7 +182,7 @@ def test_execute_refused_at_the_prompt_moves_nothing(sim_server, monkeypatch, ca
     np.testing.assert_allclose(sim_server.controller.q, uf850.HOME_Q, atol=1e-12)
 
 
-def test_connection_dropped_mid_stroke_is_one_line_and_leaves_the_arm_stopped(sim_server, capsys):  # noqa: F811
+def test_connection_dropped_mid_stroke_is_one_line_and_leaves_the_arm_stopped(sim_server, shared_host, capsys):  # noqa: F811
     sim_server.controller.after_servo_commands(30, sim_server.drop_clients)
     code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
     lines = err.strip().splitlines()

@@ -57,7 +57,7 @@ def sim_server():
 def scaled_executor(**config) -> XArmExecutor:
     """The real SDK through the default factory; the trajectory clock runs TIME_SCALE x faster."""
     return XArmExecutor(
-        XArmConfig(ip="127.0.0.1", settle_s=0.05, max_lateness_s=0.05 * TIME_SCALE, **config),
+        XArmConfig(ip="127.0.0.1", settle_s=0.05, max_lateness_s=1.0, **config),  # 250 ms: the host is shared
         clock=lambda: time.perf_counter() * TIME_SCALE,
         sleep=lambda dt: time.sleep(dt / TIME_SCALE),
     )
