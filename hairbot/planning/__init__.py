@@ -1,6 +1,7 @@
 """MPPI planning of combing strokes (paper: "Model-based Robot Hair Styling System"): the stroke action space
 with its robot feasibility check, the MPPI optimiser, the strand-level cost and the `Planner` that joins them
-with a dynamics model. Names load their modules on first use."""
+with a dynamics model, and the closed-loop episode (`episode`; its cases in `cases`). Names load their modules
+on first use."""
 
 from __future__ import annotations
 
@@ -10,8 +11,16 @@ _WHERE = {
     "ActionConfig": ".actions",
     "ActionSpace": ".actions",
     "PARAMETERS": ".actions",
+    "CASES": ".cases",
+    "MessCase": ".cases",
     "CostConfig": ".cost",
     "StrandCost": ".cost",
+    "Episode": ".episode",
+    "EpisodeConfig": ".episode",
+    "EpisodeError": ".episode",
+    "EpisodeResult": ".episode",
+    "EpisodeStep": ".episode",
+    "run_episode": ".episode",
     "MPPI": ".mppi",
     "MPPIConfig": ".mppi",
     "mppi_weights": ".mppi",

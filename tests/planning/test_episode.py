@@ -1,0 +1,96 @@
+"""The closed-loop episode at a tiny size: errors start at 1.0, every stroke passed the robot checks, the same
+seed gives the same episode, and with the simulator as the model an easy case improves the hair."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hairbot.errors import ConfigError
+from hairbot.planning import CASES, ActionConfig, EpisodeConfig, MPPIConfig, PlannerConfig, run_episode
+from hairbot.robot import plan_stroke
+
+
+def tiny(dynamics: str = "simulator", steps: int = 2, seed: int = 0) -> EpisodeConfig:
+    """30 strands x 8 vertices, 4 MPPI samples over a one-step horizon, on the paper's grid (a coarser one
+    misses the few moved strands of so sparse a hairstyle)."""
+    return EpisodeConfig(
+        style="bob_fringe",
+        case="easy",
+        seed=seed,
+        strands=30,
+        vertices=8,
+        dynamics=dynamics,
+        max_steps=steps,
+        voxel_points=5000,
+        settle_s=0.2,
+        replans=1,
+        planner=PlannerConfig(
+            mppi=MPPIConfig(num_samples=4, horizon=1, iterations=1),
+            actions=ActionConfig(speed_m_s=(0.1, 0.12), length_m=(0.04, 0.08)),
+        ),
+    )
+
+
+@pytest.fixture(scope="module")
+def episode():
+    return run_episode(tiny())
+
+
+def test_an_episode_starts_at_one_and_improves_an_easy_case(episode):
+    errors = episode.relative_error
+    assert errors[0] == 1.0 and len(errors) == len(episode.steps) + 1 >= 2
+    assert all(math.isfinite(e) and e >= 0 for e in errors)
+    assert errors[-1] < 1.0  # the simulator as the model: the hair improved
+    assert episode.threshold == CASES["easy"].threshold == 0.90
+    assert episode.success == (errors[-1] < 0.90) and episode.stopped in ("success", "max_steps")
+    assert episode.cd_strand_m[0] > 0 and len(episode.plan_wall_s) == len(episode.steps)
+    assert len(episode.mess_strokes) == CASES["easy"].strokes
+    assert episode.initial_strands.shape == episode.goal_strands.shape == (30, 8, 3)
+
+
+def test_every_executed_stroke_passed_the_robot_checks_from_where_the_arm_stood(episode):
+    for step in episode.steps:
+        checked = step.plan.trajectory
+        assert checked.passed and step.execution.completed
+        np.testing.assert_array_equal(checked.stroke.tips, step.plan.stroke.tips)
+        assert plan_stroke(step.plan.stroke, checked.q_start).passed  # raises on any violation
+    starts = [s.plan.trajectory.q_start for s in episode.steps]
+    for before, after in zip(episode.steps[:-1], starts[1:]):
+        assert np.abs(before.plan.trajectory.q[-1] - after).max() < 0.05  # the arm went on from the last stroke
+
+
+def test_the_json_has_the_documented_keys_and_types(episode):
+    doc = episode.to_json()
+    assert isinstance(doc["relative_error"], list) and doc["relative_error"][0] == 1.0
+    assert isinstance(doc["success"], bool) and isinstance(doc["threshold"], float)
+    assert isinstance(doc["plan_wall_s"], list) and len(doc["plan_wall_s"]) == len(doc["strokes"])
+    for stroke in doc["strokes"]:
+        assert stroke["frame"] == "head" and len(stroke["poses"]) >= 2 and set(stroke["poses"][0]) == {"tip", "axis"}
+    assert doc["settings"]["mppi"]["num_samples"] == 4 and doc["settings"]["case"]["strokes"] == 1
+
+
+def test_the_same_seed_gives_the_same_episode(episode):
+    again = run_episode(tiny(dynamics="identity", steps=1))
+    twice = run_episode(tiny(dynamics="identity", steps=1))
+    np.testing.assert_array_equal(again.initial_strands, twice.initial_strands)
+    np.testing.assert_array_equal(again.steps[0].plan.params, twice.steps[0].plan.params)
+    np.testing.assert_array_equal(again.final_strands, twice.final_strands)
+    assert again.relative_error == twice.relative_error
+    # The messing does not depend on the model: the simulator episode started from the same hair.
+    np.testing.assert_array_equal(again.initial_strands, episode.initial_strands)
+
+
+def test_bad_config_values_are_one_line_errors():
+    for change, pattern in (
+        ({"case": "messy"}, r"^EpisodeConfig\.case: expected one of easy, medium, hard"),
+        ({"max_steps": 0}, r"^EpisodeConfig\.max_steps: expected"),
+        ({"threshold": 1.5}, r"^EpisodeConfig\.threshold: expected"),
+        ({"dynamics": "learned"}, r"^EpisodeConfig\.dynamics: expected"),
+        ({"style": "mohawk"}, "mohawk"),
+    ):
+        with pytest.raises(ConfigError, match=pattern) as info:
+            EpisodeConfig(**change).validate()
+        assert "\n" not in str(info.value)
