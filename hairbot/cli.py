@@ -14,7 +14,7 @@ import sys
 
 from hairbot.errors import HairbotError
 
-SUBCOMMANDS = ("sim", "styles", "show", "execute", "data", "train", "controller_sim")
+SUBCOMMANDS = ("sim", "demo", "styles", "show", "execute", "data", "train", "controller_sim")
 """Modules under hairbot.commands, in the order `hairbot --help` lists them."""
 
 
