@@ -34,6 +34,18 @@ RUNS: dict[str, list[str]] = {
         "--json",
         "{tmp}/out.json",
     ],
+    "tools/bench_dynamics.py": [
+        "--presets",
+        "tiny",
+        "--batch",
+        "2",
+        "--warmup",
+        "0",
+        "--repeats",
+        "1",
+        "--json",
+        "{tmp}/out.json",
+    ],
     "tools/bench_scene.py": ["--worlds", "1", "--steps", "2", "--json", "{tmp}/out.json"],
     "tools/contact_spread.py": [
         "--strands",
