@@ -4,7 +4,8 @@ Built: a Warp XPBD strand simulator (`HairSolver`), procedural and file hairstyl
 combing scene with a UFactory 850 coupled to the hair (`HairScene`, `BatchedHairScene`), the volumetric hair
 state and its metrics (`HairState`, `cd_point`, `err_ori`, `cd_strand`), stroke planning with IK, timing and
 safety checks (`plan_stroke`), executors for a dry run, the simulation and the real arm, and the synthetic
-combing dataset (`hairbot.data`). To come: the learned dynamics model, the MPPI planner and perception.
+combing dataset (`hairbot.data`); the learned dynamics models and their training (`hairbot.dynamics`, not
+yet trained) and the MPPI planner (`Planner`). To come: trained weights and perception.
 
 Every name below is imported on first use, so `import hairbot` is cheap and loads no Warp kernels.
 """
