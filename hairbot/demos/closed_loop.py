@@ -214,7 +214,7 @@ def error_image(errors: list[float], threshold: float, title: str = "", size: tu
     y = px(0, threshold)[1]
     for x in range(left, w - right, 12):  # dashed threshold
         cv2.line(image, (x, y), (min(x + 6, w - right), y), (210, 40, 40), 2)
-    cv2.putText(image, f"success below {threshold:.2f}", (w - right - 160, y - 6), font, 0.42, (210, 40, 40), 1)
+    cv2.putText(image, f"success below {threshold:.2f}", (left + 8, y - 6), font, 0.42, (210, 40, 40), 1)
     points = [px(i, e) for i, e in enumerate(errors)]
     cv2.polylines(image, [np.array(points, np.int32).reshape(-1, 1, 2)], False, (20, 110, 235), 2, cv2.LINE_AA)
     for p, e in zip(points, errors):
