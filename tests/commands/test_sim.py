@@ -1,4 +1,4 @@
-"""`hairbot sim`, the README's main command, at a tiny size: files, summary keys, physics checks."""
+"""`hairbot sim`, the README's simulator demo, at a tiny size: files, summary keys, physics checks."""
 
 from __future__ import annotations
 
