@@ -19,6 +19,7 @@ from pathlib import Path
 
 CASES = ("easy", "medium", "hard")
 DYNAMICS = ("simulator", "identity")
+GRAVITY = ("always", "off")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,6 +44,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the planner's model: simulator (the strand solver; the default until the learned cpu-small "
         "model ships) | identity (no model)",
     )
+    p.add_argument(
+        "--gravity",
+        default=None,
+        help="the hair's gravity: always (the paper's; the hairstyle is settled under it first and the settled "
+        "hair is the goal) | off (combed hair stays put)",
+    )
     p.add_argument("--steps", type=int, default=6, help="planning steps at most (default 6; the paper's budget: 15)")
     p.add_argument("--strands", type=int, default=100, help="strand count (default 100)")
     p.add_argument("--vertices", type=int, default=16, help="vertices per strand (default 16)")
@@ -60,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--case {args.case!r}: expected one of {', '.join(CASES)}")
     if args.dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics {args.dynamics!r}: expected one of {', '.join(DYNAMICS)}")
+    if args.gravity not in (None, *GRAVITY):
+        raise ConfigError(f"--gravity {args.gravity!r}: expected one of {', '.join(GRAVITY)}")
     check_count(args.steps, "--steps", 1)
     check_count(args.strands, "--strands", 1)
     check_count(args.vertices, "--vertices", 2)
@@ -83,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         strands=args.strands,
         vertices=args.vertices,
         mppi=replace(DEMO_MPPI, num_samples=args.samples),
+        **({} if args.gravity is None else {"gravity": args.gravity}),
         progress=not args.no_progress,
     )
     cfg.validate()

@@ -56,6 +56,9 @@ class ClosedLoopDemoConfig:
     """Warp device of the scene and the simulator dynamics."""
     dynamics: str = "simulator"
     """simulator | identity."""
+    gravity: str = EpisodeConfig.gravity_mode
+    """The hair's gravity: "always" (the paper's, the hairstyle settled under it first) | "off"
+    (`EpisodeConfig.gravity_mode`)."""
     steps: int = 6
     """Planning steps at most (the paper's budget is 15; fewer keeps the demo within ~5 minutes)."""
     strands: int = 100
@@ -80,6 +83,7 @@ class ClosedLoopDemoConfig:
             vertices=self.vertices,
             device=self.device,
             dynamics=self.dynamics,
+            gravity_mode=self.gravity,
             max_steps=self.steps,
             planner=PlannerConfig(mppi=self.mppi, actions=self.actions),
         )

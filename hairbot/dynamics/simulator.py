@@ -4,11 +4,13 @@ Paper, "Model-based Robot Hair Styling System": the planner rolls a dynamics mod
 the training data ("Hair Combing Simulation") is the upper bound every learned model approaches. For B states
 with their strands [B, S, N, 3] (head frame) and B motions, `SimulatorDynamics` builds one batched
 `HairSolver` (one world per sample, all sharing the neat hairstyle as rest shape), puts each world's strands
-where the state has them (at rest: zero velocity; gravity on for strands already moved from rest, as the
-solver's scheduling would), drives each comb through its stroke at the stroke's own timing, lets the hair
-settle `settle_s` (a world that is done pauses while the others finish), and voxelizes the final strands on
-the model's grid (`hairbot.state.voxelize_strands`). `predict_with_strands` also returns the final strands,
-which the next horizon step needs.
+where the state has them (at rest: zero velocity; gravity per the config's mode: on for every strand with
+"always", as the closed-loop episode runs it from hair settled under gravity, `hairbot.planning.settle`; off
+with "off"; with "scheduled" on for strands already moved from rest, as the solver's scheduling would),
+drives each comb through its stroke at the stroke's own timing, lets the hair settle `settle_s` (a world that
+is done pauses while the others finish), and voxelizes the final strands on the model's grid
+(`hairbot.state.voxelize_strands`). `predict_with_strands` also returns the final strands, which the next
+horizon step needs.
 
 Motions: the full `Stroke`s when given (as `motions`, or through `strokes=`); key poses (`Motions`) otherwise,
 timed at `hairbot.stroke.DEFAULT_SPEED_M_S`.

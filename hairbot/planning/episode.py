@@ -2,7 +2,8 @@
 
 Paper, "Closed-loop Goal-conditioned Hair Styling" and appendix "More Details on Closed-loop Hair Styling":
 
-    goal      the hairstyle's neat state: its rest strands, voxelized (oracle, as the paper does in simulation)
+    goal      the hairstyle's neat state: its strands settled under gravity (or with gravity off its rest
+              strands), voxelized (oracle, as the paper does in simulation)
     initial   the same hairstyle messed by the case's random strokes against its flow (`cases`), each executed
               by the arm in the coupled MuJoCo + Warp scene (`HairScene`, `SimExecutor`)
     loop      observe (the scene's strands, voxelized) -> `Planner.plan(state, strands)` (again, up to
@@ -13,10 +14,13 @@ Paper, "Closed-loop Goal-conditioned Hair Styling" and appendix "More Details on
     stop      the relative error below the case's threshold (success), `max_steps` steps (the paper's 15), no
               robot-feasible stroke (`PlanningError`), or the executor aborting a stroke (the hair force limit)
 
-The hair's gravity is off by default (`gravity_mode`): with the preset's scheduling a disturbed strand sags
-from the neat rest shape, so the goal would be out of the comb's reach. CD_strand is the planner's cost
-(`StrandCost`: strand segments traced through the voxel states), so the relative error is the quantity the
-planner minimises. Every executed trajectory, the messing strokes' too,
+The hair's gravity is on ("always", the paper's (0, 0, -5) m/s^2) by default (`gravity_mode`): the procedural
+rest shape is no equilibrium under gravity (with the preset's scheduling a disturbed strand sags from it, out
+of the comb's reach), so the hairstyle is first settled under gravity (`hairbot.planning.settle`) and the
+settled strands are both the goal and the scene's starting hair, the solver keeping the procedural shape as
+its rest shape; a disturbed strand then falls back toward the goal. "off" keeps the procedural shape as goal.
+CD_strand is the planner's cost (`StrandCost`: strand segments traced through the voxel states), so the
+relative error is the quantity the planner minimises. Every executed trajectory, the messing strokes' too,
 passed the robot layer's checks (`plan_stroke` from the scene arm's configuration); the arm goes from one
 stroke's retreat pose straight to the next stroke's approach, checked as part of that stroke's trajectory.
 Deterministic for a seed on the CPU: the messing generator is seeded by (case seed, `seed`), MPPI by `seed`.
@@ -41,6 +45,7 @@ import numpy as np
 from hairbot.errors import HairbotError, SafetyViolation, UnreachablePose, require
 from hairbot.planning.cases import CASES, MessCase, mess_case
 from hairbot.planning.planner import Planner, PlannerConfig, PlanningError, PlanResult
+from hairbot.planning.settle import SETTLE_S, settle_strands
 from hairbot.sim.config import GravityMode, SimConfig
 from hairbot.state.grid import GridConfig, HairState
 from hairbot.state.points import VOXEL_POINTS
@@ -78,12 +83,19 @@ class EpisodeConfig:
     """Simulator preset of the scene's hair and of the simulator dynamics."""
     device: str = "cpu"
     """Warp device of the scene's hair and of the simulator dynamics."""
-    gravity_mode: GravityMode | None = "off"
-    """The hair's gravity in the scene and in the simulator dynamics. "off" (default): combed hair stays where
-    the comb leaves it, as styled hair does, so the neat rest shape is a state combing can reach. None: the
-    preset's ("scheduled": a strand sags once disturbed, so nearly every stroke, a cleaning one too, moves the
-    hair further from the neat rest shape; measured on bob_fringe, 16 sampled cleaning strokes: 1 of 16 lowered
+    gravity_mode: GravityMode | None = "always"
+    """The hair's gravity in the scene and in the simulator dynamics. "always" (default): the paper's gravity
+    on every strand; the hairstyle is first settled under it (`settle_s_gravity`) and the settled strands are
+    the goal and the scene's starting hair (the solver's rest shape stays the procedural one), so a disturbed
+    strand falls back toward the goal (measured, `hairbot demo` defaults: 275 s, final relative error 0.966,
+    best 0.834). "off": combed hair stays where the comb leaves it, as styled hair does, so the procedural
+    rest shape is the goal and a state combing can reach (same demo: 35 s, 0.665). None: the preset's
+    ("scheduled": a strand sags once disturbed, so nearly every stroke, a cleaning one too, moves the hair
+    further from the neat rest shape; measured on bob_fringe, 16 sampled cleaning strokes: 1 of 16 lowered
     the error, by 0.7 %)."""
+    settle_s_gravity: float = SETTLE_S
+    """With gravity "always": the longest the hairstyle settles under gravity before the episode, simulated s
+    (it stops once every particle is slower than 1 mm/s); 0: no settling (the procedural shape is the goal)."""
     dynamics: DynamicsName = "simulator"
     """The planner's model: the strand simulator (exact; slow) or identity (the no-model floor)."""
     max_steps: int = 15
@@ -125,6 +137,11 @@ class EpisodeConfig:
         need(self.voxel_points is None or self.voxel_points >= 1, "voxel_points", "None or >= 1")
         need(math.isfinite(self.settle_s) and self.settle_s >= 0.0, "settle_s", "a finite value >= 0 s")
         need(
+            math.isfinite(self.settle_s_gravity) and self.settle_s_gravity >= 0.0,
+            "settle_s_gravity",
+            "a finite value >= 0 s",
+        )
+        need(
             math.isfinite(self.simulator_settle_s) and self.simulator_settle_s >= 0.0,
             "simulator_settle_s",
             "a finite value >= 0 s",
@@ -143,6 +160,11 @@ class EpisodeConfig:
         """The hair solver's config: the preset, with `gravity_mode` when given."""
         sim = SimConfig.preset(self.preset)
         return sim if self.gravity_mode is None else sim.replace(gravity_mode=self.gravity_mode)
+
+    @property
+    def settles(self) -> bool:
+        """Whether the hairstyle is settled under gravity first (gravity "always" and a settle time)."""
+        return self.sim_config().gravity_mode == "always" and self.settle_s_gravity > 0.0
 
     @property
     def mess(self) -> MessCase:
@@ -172,6 +194,7 @@ class EpisodeConfig:
             "grid": asdict(self.grid),
             "voxel_points": self.voxel_points,
             "settle_s": self.settle_s,
+            "settle_s_gravity": self.settle_s_gravity if self.settles else 0.0,
             "simulator_settle_s": self.simulator_settle_s,
             "replans": self.replans,
         }
@@ -287,7 +310,18 @@ class Episode:
         self.threshold = cfg.success_threshold
         self.hair = make_hairstyle(cfg.style, num_strands=cfg.strands, num_vertices=cfg.vertices, seed=0)
         self.scene = HairScene(self.hair, cfg.sim_config(), device=cfg.device)
-        self.goal = self.observe(self.hair.positions)
+        self.goal_strands = self.hair.positions.copy()
+        """[S, N, 3] m, the neat hairstyle: the procedural shape, or with gravity "always" that shape settled."""
+        if cfg.settles:
+            self.goal_strands = settle_strands(
+                self.hair.positions,
+                cfg.sim_config(),
+                twist_gap=self.hair.twist_gap,
+                device=cfg.device,
+                max_s=cfg.settle_s_gravity,
+            )
+            self.scene.set_hair_positions(self.goal_strands)
+        self.goal = self.observe(self.goal_strands)
         planner_cfg = replace(cfg.planner, mppi=replace(cfg.planner.mppi, seed=cfg.seed))
         self.planner = Planner(self._dynamics(), self.goal, planner_cfg, q_start=self.scene.arm_qpos)
         self.mess_strokes: list[Stroke] = []
@@ -338,7 +372,7 @@ class Episode:
         cfg = self.config
         sampler = StrokeSampler(
             StrokeSamplerConfig(clean_fraction=0.0, mess_directions=("against",)),
-            self.hair.positions,
+            self.goal_strands,
             self.scene.dt,
             tool_path="stroke",
             plan_config=cfg.planner.robot,
@@ -455,7 +489,7 @@ class Episode:
             cd_strand_m=list(self.costs),
             steps=list(self.steps),
             mess_strokes=list(self.mess_strokes),
-            goal_strands=self.hair.positions.copy(),
+            goal_strands=self.goal_strands.copy(),
             initial_strands=self.initial_strands.copy(),
             goal_state=self.goal,
             initial_state=self.initial_state,

@@ -125,6 +125,29 @@ class HairScene:
         """[S, N, 3] m."""
         return self.solver.positions(frame)[0]
 
+    def set_hair_positions(self, positions: np.ndarray) -> None:
+        """Place the hair at positions [S, N, 3] m, head frame, at rest (zero velocities), e.g. the hairstyle
+        settled under gravity; the solver's rest shape (rest lengths, angles, roots) stays the hairstyle's."""
+        from hairbot.sim.frames import matrix
+        from hairbot.sim.solver import SolverState
+
+        x = np.asarray(positions, dtype=np.float32)
+        now = self.solver.get_state()
+        if x.shape != now.positions.shape[1:] or not np.isfinite(x).all():
+            raise ConfigError(f"hair positions: expected finite {now.positions.shape[1:]}, got {x.shape}")
+        T = matrix(now.head_pose.astype(np.float64))[0]  # T_solver_head
+        self.solver.set_state(
+            SolverState(
+                positions=(x.astype(np.float64) @ T[:3, :3].T + T[:3, 3])[None].astype(np.float32),
+                velocities=np.zeros_like(now.positions),
+                gravity_on=now.gravity_on,
+                resting=np.zeros_like(now.resting),
+                head_pose=now.head_pose,
+                tool=now.tool,
+                steps=now.steps,
+            )
+        )
+
     def hair_strands(self) -> Strands:
         return Strands(positions=self.hair_positions("head"), style=self.hair.style, twist_gap=self.hair.twist_gap)
 

@@ -34,6 +34,7 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
         assert stroke["frame"] == "head" and len(stroke["poses"]) >= 2
     assert all(p["checks_passed"] for p in doc["plans"])
     assert doc["settings"]["mppi"]["num_samples"] == 3 and doc["settings"]["dynamics"] == "identity"
+    assert doc["settings"]["gravity_mode"] == "always" and doc["settings"]["settle_s_gravity"] > 0
     assert printed["relative_error"] == errors and printed["success"] == doc["success"]
     assert (out / "episode.png").stat().st_size > 1000 and (out / "error.png").stat().st_size > 1000
 
@@ -45,6 +46,7 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
         (("--case", "messy"), "--case 'messy': expected one of easy, medium, hard"),
         (("--steps", "0"), "--steps: expected an integer >= 1"),
         (("--dynamics", "learned"), "--dynamics 'learned'"),
+        (("--gravity", "sideways"), "--gravity 'sideways': expected one of always, off"),
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path, args, expected):

@@ -4,13 +4,18 @@ seed gives the same episode, and with the simulator as the model an easy case im
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from hairbot.errors import ConfigError
+from hairbot.hair.styles import make_hairstyle
 from hairbot.planning import CASES, ActionConfig, EpisodeConfig, MPPIConfig, PlannerConfig, run_episode
+from hairbot.planning.settle import settle_strands
 from hairbot.robot import plan_stroke
+from hairbot.scene.hair_scene import HairScene
+from hairbot.sim.config import SimConfig
 
 
 def tiny(dynamics: str = "simulator", steps: int = 2, seed: int = 0) -> EpisodeConfig:
@@ -83,12 +88,41 @@ def test_the_same_seed_gives_the_same_episode(episode):
     np.testing.assert_array_equal(again.initial_strands, episode.initial_strands)
 
 
+def test_the_goal_is_the_hair_settled_under_gravity_and_the_episode_starts_from_it(episode):
+    assert episode.config.gravity_mode == "always" and episode.config.settles  # the default
+    procedural = make_hairstyle("bob_fringe", num_strands=30, num_vertices=8, seed=0).positions
+    sag = np.linalg.norm(episode.goal_strands - procedural, axis=-1)
+    assert sag.max() > 0.005  # gravity moved the hair from the procedural shape
+    np.testing.assert_array_equal(episode.goal_strands[:, :2], procedural[:, :2])  # roots (clamped) stay
+    off = run_episode(replace(tiny(dynamics="identity", steps=1), gravity_mode="off"))
+    np.testing.assert_array_equal(off.goal_strands, procedural)  # "off" keeps the procedural goal
+
+
+def test_the_settled_hair_is_an_equilibrium_under_gravity_with_its_roots_unchanged():
+    """One more second of the scene's hair (gravity always, the procedural rest shape, no comb contact) from
+    the settled strands moves them < 1 mm. At this size; the solver's strands under gravity keep a small
+    self-sustained oscillation that grows with the hair (30 x 8: 1.4 mm, 100 x 16: about 13 mm a second)."""
+    hair = make_hairstyle("bob_fringe", num_strands=12, num_vertices=8, seed=0)
+    sim = SimConfig.preset("cpu-small").replace(gravity_mode="always")
+    settled = settle_strands(hair.positions, sim, twist_gap=hair.twist_gap)
+    assert np.isfinite(settled).all() and settled.shape == hair.positions.shape
+    np.testing.assert_array_equal(settled[:, :2], hair.positions[:, :2])  # the roots and clamped first segments
+    scene = HairScene(hair, sim)
+    scene.set_hair_positions(settled)
+    np.testing.assert_allclose(scene.hair_positions(), settled, atol=1e-6)
+    np.testing.assert_allclose(scene.solver.rest_positions()[0], hair.positions, atol=1e-6)  # rest: procedural
+    for _ in range(round(1.0 / scene.dt)):
+        scene.step()
+    assert np.linalg.norm(scene.hair_positions() - settled, axis=-1).max() < 1e-3
+
+
 def test_bad_config_values_are_one_line_errors():
     for change, pattern in (
         ({"case": "messy"}, r"^EpisodeConfig\.case: expected one of easy, medium, hard"),
         ({"max_steps": 0}, r"^EpisodeConfig\.max_steps: expected"),
         ({"threshold": 1.5}, r"^EpisodeConfig\.threshold: expected"),
         ({"dynamics": "learned"}, r"^EpisodeConfig\.dynamics: expected"),
+        ({"settle_s_gravity": -1.0}, r"^EpisodeConfig\.settle_s_gravity: expected"),
         ({"style": "mohawk"}, "mohawk"),
     ):
         with pytest.raises(ConfigError, match=pattern) as info:
