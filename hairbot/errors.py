@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 
 class HairbotError(Exception):
     """Root of every error hairbot raises on purpose."""
@@ -62,3 +64,10 @@ def require(config: object, ok: bool, field: str, expected: str) -> None:
     `validate()` calls it once per rule."""
     if not ok:
         raise ConfigError(f"{type(config).__name__}.{field}: expected {expected}, got {getattr(config, field)!r}")
+
+
+def require_range(config: object, field: str, lo: float, hi: float) -> None:
+    """`require` that `config.<field>` is a finite (low, high) pair with lo <= low <= high <= hi."""
+    r = getattr(config, field)
+    ok = len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi
+    require(config, ok, field, f"(low, high) with {lo} <= low <= high <= {hi}")

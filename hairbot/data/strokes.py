@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hairbot.errors import ConfigError, HairbotError, SafetyViolation, UnreachablePose, require
+from hairbot.errors import ConfigError, HairbotError, SafetyViolation, UnreachablePose, require, require_range
 from hairbot.head import CRANIUM_CENTER, HeadModel, HeadRegion, default_head, head_regions
 from hairbot.stroke import Stroke, ToolTrack, scalp_path, scalp_stroke
 
@@ -123,12 +123,7 @@ class StrokeSamplerConfig:
             ("speed_m_s", 1e-3, 0.15),
             ("tilt_deg", 0.0, 80.0),
         ):
-            r = getattr(self, name)
-            need(
-                len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi,
-                name,
-                f"(low, high) with {lo} <= low <= high <= {hi}",
-            )
+            require_range(self, name, lo, hi)
         need(0.0 <= self.tilt_azimuth_deg <= 180.0, "tilt_azimuth_deg", "in [0, 180]")
         need(0.0 < self.approach_m <= 0.2, "approach_m", "in (0, 0.2] m")
         need(self.poses >= 2, "poses", ">= 2")

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from hairbot.errors import ConfigError, SafetyViolation, UnreachablePose, require
+from hairbot.errors import ConfigError, SafetyViolation, UnreachablePose, require, require_range
 from hairbot.head import CRANIUM_CENTER, HeadModel, HeadRegion, default_head, head_regions
 from hairbot.stroke import STROKE_SMOOTHING_DEGREE, Stroke, scalp_path
 
@@ -88,12 +88,7 @@ class ActionConfig:
             ("speed_m_s", 1e-3, 0.15),
             ("tilt_deg", 0.0, 80.0),
         ):
-            r = getattr(self, name)
-            need(
-                len(r) == 2 and all(math.isfinite(v) for v in r) and lo <= r[0] <= r[1] <= hi,
-                name,
-                f"(low, high) with {lo} <= low <= high <= {hi}",
-            )
+            require_range(self, name, lo, hi)
         need(0.0 < self.approach_m <= 0.2, "approach_m", "in (0, 0.2] m")
         need(self.poses >= 2, "poses", ">= 2")
         need(
