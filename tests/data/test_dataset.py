@@ -20,21 +20,7 @@ from hairbot.data import (
 from hairbot.data.generate import generate_dataset
 from hairbot.data.store import complete_shards
 from hairbot.state.motion import MotionConfig
-
-STYLES = ("long_straight_middle", "pixie")
-TINY = {
-    "strands": 60,
-    "vertices": 16,
-    "worlds": 2,
-    "strokes_per_world": 2,
-    "segments": 3,
-    "max_span": 3,
-    "settle_s": 0.1,
-    "tool_path": "stroke",
-    "voxel_points": 20000,
-    "sim": {"dt": 0.02, "substeps": 2, "stretch_iterations": 4, "bending_iterations": 2, "twist_iterations": 2},
-    "sampler": {"length_m": [0.03, 0.05], "speed_m_s": [0.1, 0.14], "approach_m": 0.015, "poses": 8},
-}
+from tests.data.helpers import STYLES, TINY
 
 
 @pytest.fixture(scope="module")
