@@ -11,11 +11,12 @@ Multi-GPU and multi-node runs (torchrun, SLURM) are in hairbot/data/generate.py'
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
+
+from hairbot.commands.args import json_object_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -45,9 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--vertices", type=int, default=None, help="vertices per strand (default from the preset)")
     gen.add_argument(
         "--config",
-        type=Path,
         default=None,
-        help="JSON of GenerateConfig fields to override (nested: sim, sampler, filters, grid)",
+        help="GenerateConfig fields to override, inline JSON or a JSON file (nested: sim, sampler, filters, grid)",
     )
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     gen.set_defaults(func=run_generate)
@@ -68,18 +68,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_generate(args: argparse.Namespace) -> int:
     from hairbot.data.config import preset_config
     from hairbot.data.generate import generate_dataset, print_summary
-    from hairbot.errors import ConfigError
 
-    overrides: dict = {}
-    if args.config is not None:
-        try:
-            overrides = json.loads(args.config.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(
-                f"--config {args.config}: expected a JSON object of GenerateConfig fields ({exc})"
-            ) from None
-        if not isinstance(overrides, dict):
-            raise ConfigError(f"--config {args.config}: expected a JSON object, received {type(overrides).__name__}")
+    overrides = {} if args.config is None else json_object_option(args.config, "--config", "GenerateConfig fields")
     for key, value in (("worlds", args.worlds), ("strands", args.strands), ("vertices", args.vertices)):
         if value is not None:
             overrides[key] = value
