@@ -17,6 +17,18 @@ _WHERE = {
     "estimate_orientation": ".orientation",
     "estimate_orientation_torch": ".orientation",
     "orientation_to_rgb": ".orientation",
+    "Intrinsics": ".cameras",
+    "View": ".cameras",
+    "look_at": ".cameras",
+    "project": ".cameras",
+    "RenderConfig": ".render",
+    "RenderedView": ".render",
+    "render_view": ".render",
+    "LiftConfig": ".lifting",
+    "LiftResult": ".lifting",
+    "OrientedPoints": ".lifting",
+    "lift": ".lifting",
+    "points_to_state": ".lifting",
 }
 
 __all__ = list(_WHERE)
