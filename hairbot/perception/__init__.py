@@ -29,6 +29,11 @@ _WHERE = {
     "OrientedPoints": ".lifting",
     "lift": ".lifting",
     "points_to_state": ".lifting",
+    "CaptureConfig": ".capture",
+    "CapturePlan": ".capture",
+    "capture_directions": ".capture",
+    "plan_capture": ".capture",
+    "sphere_poses": ".capture",
 }
 
 __all__ = list(_WHERE)
