@@ -4,9 +4,16 @@
     hairbot execute --stroke stroke.json --json plan.json      # ... and write the plan
     hairbot execute --stroke stroke.json --robot-ip 192.168.1.185             # dry run from the arm's pose
     hairbot execute --stroke stroke.json --robot-ip 192.168.1.185 --execute   # move the arm (asks first)
+    hairbot execute ... --execute --log run.jsonl --calibration hand_eye.json # ... logging to run.jsonl
+    hairbot replay run.jsonl --out out/replay                  # look at a run afterwards (PNG strip)
     hairbot execute --stroke stroke.json --sim --style short_crop --out out/sim  # run it in the hair scene
 
 Only `--execute` together with `--robot-ip` moves a real arm, after a confirmation prompt unless `--yes`.
+Every such run writes a run log (JSON lines, `hairbot.executors.runlog`): to `--log`, or by default to
+hairbot-runs/run-<UTC time>.jsonl. While streaming, a watchdog stops the arm and turns its motors off when the
+reported joints leave the commanded path, the reports stall, or the tool tip enters the head model; Ctrl-C
+does the same. The controller's own limits (collision sensitivity, reduced-mode speed caps) are set and read
+back first (docs/real-arm.md).
 A check that fails or a pose that cannot be reached exits with status 2 and a one-line reason (the JSON, if
 asked for, is still written when planning got as far as the checks).
 
@@ -56,6 +63,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="cpu", help="--sim: Warp device of the hair (cpu | cuda:0)")
     p.add_argument("--out", type=Path, default=None, help="--sim: write the hair before/after (.npz, .png) here")
     p.add_argument("--yes", action="store_true", help="do not ask before moving the arm")
+    p.add_argument(
+        "--log", type=Path, default=None, help="--execute: the run log (default hairbot-runs/run-<UTC time>.jsonl)"
+    )
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="--execute: a calibration JSON (hand-eye, head pose) to record in the run log",
+    )
     p.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the plan and checks here")
     p.add_argument("--rate-hz", type=float, default=100.0, help="control rate of the trajectory (default 100)")
     p.add_argument(
@@ -103,6 +119,11 @@ def _check_arguments(args: argparse.Namespace) -> None:
         raise ConfigError(f"--rate-hz: expected a control rate > 0 Hz, got {args.rate_hz}")
     if args.out is not None and not args.sim:
         raise ConfigError("--out is where --sim writes the hair before/after; add --sim (or leave --out out)")
+    if (args.log is not None or args.calibration is not None) and not args.execute:
+        raise ConfigError("--log and --calibration are for runs on the arm; add --execute (with --robot-ip)")
+    check_output_file(args.log, "--log")
+    if args.calibration is not None:
+        _calibration(args.calibration)
     if args.q_start is not None:
         _q_start(args.q_start, None)
     check_output_file(args.json, "--json")
@@ -156,12 +177,24 @@ def run(args: argparse.Namespace) -> int:
             _write(args.json, doc)
             print("not confirmed; nothing moved")
             return 1
-        result = executor.execute(checked)
+        from hairbot.executors import ExecutionError
+        from hairbot.executors.runlog import RunLog
+
+        log_path = args.log or _default_log_path()
+        run_log = RunLog(log_path)
+        executor.attach_run_log(run_log, _calibration(args.calibration) if args.calibration else None)
+        try:
+            result = executor.execute(checked)
+        except KeyboardInterrupt:
+            raise ExecutionError(
+                f"interrupted by the operator (Ctrl-C): arm stopped, motors off; run log {log_path}"
+            ) from None
+        finally:
+            run_log.close()
+        print(f"wrote run log {log_path}")
         doc["executed"] = result.to_json()
         _write(args.json, doc)
         if not result.completed:
-            from hairbot.executors import ExecutionError
-
             where = "reached the safe pose" if result.recovered_to_safe_pose else "arm stopped"
             raise ExecutionError(
                 f"aborted after {result.samples_sent} of {len(checked.t)} samples: {result.aborted_reason} ({where})"
@@ -171,6 +204,26 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if executor is not None:
             executor.disconnect()
+
+
+def _default_log_path() -> Path:
+    import datetime
+
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%d-%H%M%S")
+    return Path("hairbot-runs") / f"run-{stamp}.jsonl"
+
+
+def _calibration(path: Path) -> dict:
+    """A calibration file: a JSON object (e.g. `hairbot.robot.calibration.HandEyeResult.to_json()`)."""
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"--calibration {path}: cannot read ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise ConfigError(f"--calibration {path}: not JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"--calibration {path}: expected a JSON object, got {type(doc).__name__}")
+    return {"source": str(path), **doc}
 
 
 def _run_in_sim(checked, args: argparse.Namespace) -> dict:

@@ -1,7 +1,9 @@
 """Executors: run a checked joint trajectory (`hairbot.robot.plan_stroke`'s output) on something.
 
 `DryRunExecutor` records it, `SimExecutor` runs it in the coupled MuJoCo + Warp scene, `XArmExecutor` streams it
-to a real UFactory arm through xarm-python-sdk. All share `Executor.execute(checked) -> ExecutionResult`.
+to a real UFactory arm through xarm-python-sdk, watched by a `Watchdog` (`watchdog`) after the controller's own
+limits are set and verified (`controller_limits`), and writes a run log (`runlog`, read back by
+`hairbot replay`). All share `Executor.execute(checked) -> ExecutionResult`.
 """
 
 from __future__ import annotations
@@ -16,6 +18,10 @@ _WHERE = {
     "SimExecutor": ".sim",
     "XArmConfig": ".xarm",
     "XArmExecutor": ".xarm",
+    "WatchdogConfig": ".watchdog",
+    "ControllerLimitsConfig": ".controller_limits",
+    "RunLog": ".runlog",
+    "read_run_log": ".runlog",
 }
 
 __all__ = list(_WHERE)

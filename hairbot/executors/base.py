@@ -64,6 +64,11 @@ class Executor(abc.ABC):
     def execute(self, checked: CheckedTrajectory) -> ExecutionResult:
         """Run a planned, checked trajectory. Raises SafetyViolation if its report failed, ExecutionError if it
         was modified after planning or cannot be run."""
+        self.validate(checked)
+        return self._run(checked)
+
+    def validate(self, checked: CheckedTrajectory) -> None:
+        """The checks common to every executor (see `execute`); raises, or returns None."""
         if not isinstance(checked, CheckedTrajectory):
             raise ExecutionError(
                 f"{self.name}: expected a plan.CheckedTrajectory (from plan_stroke), got {type(checked).__name__}"
@@ -77,7 +82,6 @@ class Executor(abc.ABC):
         outside = (q < uf850.JOINT_LOWER) | (q > uf850.JOINT_UPPER) | ~np.isfinite(q)
         if outside.any():
             raise SafetyViolation("joint_position", int(np.argmax(outside.any(axis=1))), math.nan, 0.0)
-        return self._run(checked)
 
     @abc.abstractmethod
     def _run(self, checked: CheckedTrajectory) -> ExecutionResult:

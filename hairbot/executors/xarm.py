@@ -3,99 +3,85 @@
 XArmExecutor protocol (every SDK call's return code is checked; any non-zero code, or a non-zero
 `error_code` reported by the controller while streaming, aborts):
 
-    connect() -> clean_error() -> clean_warn() -> motion_enable(enable=True) -> set_mode(1) -> set_state(0)
-    -> get_servo_angle(is_radian=True): the arm must be at the trajectory's first sample
-    -> set_servo_angle_j(angles_deg, is_radian=False) once per sample, at the trajectory's rate
+    head_monitor.check(): the head has not moved since planning (else re-plan through `replan`, or refuse)
+    connect() -> register_report_callback(...)                        (every report feeds the watchdog)
+    -> set_collision_sensitivity, set_reduced_max_tcp_speed, set_reduced_max_joint_speed, set_reduced_mode
+       -> get_reduced_states + the next report: every limit reads back as set (`controller_limits`)
+    -> clean_error() -> clean_warn() -> motion_enable(enable=True) -> set_mode(1) -> set_state(0)
+    -> a report packet has arrived; get_servo_angle(is_radian=True): the arm is at the trajectory's first sample
+    -> set_servo_angle_j(angles_deg, is_radian=False) once per sample, at the trajectory's rate, each after
+       `Watchdog.check` passed (`watchdog`: tracking, stalled reports, controller error, tool tip vs head)
     -> set_mode(0) -> set_state(0)                                     (back to position mode)
-    -> disconnect()                                                    (only if this executor connected)
+    -> release_report_callback -> disconnect()                         (disconnect only if we connected)
 
-An SDK exception counts as a failed call. Ctrl-C while streaming stops the arm (set_state(4)) and re-raises.
+The stream sends exactly the checked samples, in order, at the trajectory clock `t0 + t[k]`; a sample is never
+sent sooner than `min_send_interval_fraction * dt` after the previous one (no catch-up bursts after a hiccup),
+and the run aborts if the stream falls `max_lateness_s` behind. So what the controller receives is the checked
+position sequence at (at most) the checked rate.
 
-On abort: set_state(4) (stop). If the stream had started and `retreat_on_abort` is set: clean_error, clean_warn,
-motion_enable, set_mode(0), set_state(0) and a slow controller-planned joint move
-(`set_servo_angle(..., wait=True)`) to the safe pose: the trajectory's first sample unless `safe_pose_rad` is
-given (the arm was there, at rest, before the stream began). If any recovery call fails, or the controller
-still reports an error, the arm stays stopped. An abort before the first sample (a setup call failed, or the
-arm is not at the trajectory's start) only stops: the arm has not moved for us, so it is not moved now.
+An SDK exception counts as a failed call. A watchdog trip (other than a controller error) or Ctrl-C stops the
+arm (set_state(4)) and then turns the motors off (motion_enable(False)): the arm is not where it should be, or
+the operator wants it still, so it is never moved automatically. Ctrl-C while streaming is caught by a SIGINT
+handler (installed on the main thread for the stream only), so it never lands inside an SDK call; the
+executor stops the arm, writes the log, and re-raises KeyboardInterrupt.
+
+On abort (a failed call, a controller error): set_state(4) (stop). If the stream had started and
+`retreat_on_abort` is set: clean_error, clean_warn, motion_enable, set_mode(0), set_state(0) and a slow
+controller-planned joint move (`set_servo_angle(..., wait=True)`) to the safe pose: the trajectory's first
+sample unless `safe_pose_rad` is given (the arm was there, at rest, before the stream began). If any recovery
+call fails, or the controller still reports an error, the arm stays stopped. An abort before the first sample
+(a setup call failed, or the arm is not at the trajectory's start) only stops: the arm has not moved for us,
+so it is not moved now.
+
+Run log: with `run_log` (`hairbot.executors.runlog.RunLog`) every call, target, report, check and the reason
+the run stopped is written as JSON lines (format in runlog's docstring); `hairbot replay` reads it back.
 
 Messages: a failed call says what its code means (`describe_code`), and a controller error or warning names its
 code and the SDK's title for it (`describe_controller_code`, from the SDK's own table, x_code.py). `connect()`
 on an unreachable controller raises a one-line `ExecutionError` naming the IP and what to check.
 
-The SDK prints to stdout (its version on import, the robot at connect, some state changes) and logs to a
-stdout handler. `quiet_sdk()` sends all of it to the Python logger `hairbot.xarm_sdk` instead (silent unless
-the application configures logging): the import runs with stdout redirected, and the SDK modules' `print` and
-log handlers are replaced by ones that write to that logger.
+The SDK's plumbing (its return codes, the controller's code titles, keeping its prints quiet) is in
+`hairbot.executors.xarm_sdk`.
 
 Units: the SDK's default unit follows `XArmAPI(is_radian=False)` (degrees). We never rely on it: every call
 that takes or returns angles passes `is_radian` explicitly (targets are converted rad -> deg with numpy, and
-the measured angles are requested in radians).
+the measured angles are requested in radians); the report callback's joints come in the SDK's default unit,
+which is read from `default_is_radian` and converted.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import logging
 import math
+import signal
 import socket
-import sys
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import asdict
 from typing import Any, Callable
 
 import numpy as np
 
 from hairbot.errors import ConfigError
 from hairbot.executors.base import ExecutionError, ExecutionResult, Executor
+from hairbot.executors.controller_limits import (
+    LimitsNotVerified,
+    apply_controller_limits,
+    check_trajectory_against_caps,
+)
+from hairbot.executors.runlog import RunLog
+from hairbot.executors.watchdog import Watchdog, WatchdogTrip
+from hairbot.executors.xarm_config import POSITION_MODE, SERVO_MODE, XArmConfig
+from hairbot.executors.xarm_reports import ReportFeed, ReportFeedError
+from hairbot.executors.xarm_sdk import (  # noqa: F401  (API_CODES, SDK_LOGGER, quiet_sdk: importable from here)
+    API_CODES,
+    SDK_LOGGER,
+    _default_sdk_factory,
+    describe_code,
+    describe_controller_code,
+    quiet_sdk,
+)
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.plan import CheckedTrajectory
-
-
-@dataclass(kw_only=True)
-class XArmConfig:
-    """Connection and streaming settings of the real arm."""
-
-    ip: str = ""
-    """Controller IP address (required unless an SDK object is injected)."""
-    start_tolerance_rad: float = math.radians(0.5)
-    """The measured joint angles must match the trajectory's first sample within this (else: refuse)."""
-    retreat_on_abort: bool = True
-    """After an abort, try to move slowly (controller-planned) to the safe pose."""
-    safe_pose_rad: tuple[float, ...] | None = None
-    """Where to go on abort (6 joint angles, rad); None: the trajectory's first sample."""
-    safe_speed_deg_s: float = 10.0
-    """Joint speed of the move to the safe pose."""
-    safe_acc_deg_s2: float = 100.0
-    """Joint acceleration of the move to the safe pose."""
-    settle_s: float = 0.1
-    """Pause after set_mode/set_state (UFactory's examples wait before streaming)."""
-    max_lateness_s: float = 0.05
-    """Abort if the stream falls this far behind the trajectory clock."""
-
-    def validate(self) -> None:
-        if not (0 < self.start_tolerance_rad < 0.2):
-            raise ConfigError(f"XArmConfig.start_tolerance_rad: expected in (0, 0.2), got {self.start_tolerance_rad}")
-        if self.safe_pose_rad is not None:
-            pose = np.asarray(self.safe_pose_rad, float)
-            if pose.shape != (6,) or (pose < uf850.JOINT_LOWER).any() or (pose > uf850.JOINT_UPPER).any():
-                raise ConfigError(
-                    f"XArmConfig.safe_pose_rad: expected 6 angles inside the joint limits, got {self.safe_pose_rad!r}"
-                )
-        if not (0 < self.safe_speed_deg_s <= 30):
-            raise ConfigError(f"XArmConfig.safe_speed_deg_s: expected in (0, 30], got {self.safe_speed_deg_s}")
-        if not (0 < self.safe_acc_deg_s2 <= 500):
-            raise ConfigError(f"XArmConfig.safe_acc_deg_s2: expected in (0, 500], got {self.safe_acc_deg_s2}")
-        if not (0 <= self.settle_s <= 2):
-            raise ConfigError(f"XArmConfig.settle_s: expected in [0, 2] s, got {self.settle_s}")
-        if not (0 < self.max_lateness_s <= 1):
-            raise ConfigError(f"XArmConfig.max_lateness_s: expected in (0, 1] s, got {self.max_lateness_s}")
-
-
-POSITION_MODE = 0
-"""xArm controller mode 0: position control, the controller plans moves (`set_servo_angle`)."""
-SERVO_MODE = 1
-"""xArm controller mode 1: servo motion, joint targets streamed with `set_servo_angle_j`."""
 
 
 class _Abort(Exception):
@@ -104,85 +90,13 @@ class _Abort(Exception):
         self.reason = reason
 
 
-SDK_LOGGER = logging.getLogger("hairbot.xarm_sdk")
-"""Where the SDK's prints and log records go (a NullHandler: silent unless the application logs)."""
-SDK_LOGGER.addHandler(logging.NullHandler())
+class _Trip(Exception):
+    """The watchdog asked to stop (stop, then motors off; never an automatic move)."""
 
-API_CODES = {
-    -1: "not connected to the controller",
-    -2: "the arm is not ready (motors off or not set to a state)",
-    -8: "a joint target is out of range (SDK check)",
-    -9: "the arm is stopped (emergency stop or state 4)",
-    1: "the controller has an error",
-    2: "the controller has a warning",
-    3: "no reply from the controller in time",
-    8: "could not send to the controller (connection lost)",
-    9: "the arm is not ready to move (stopped, or the motors are off)",
-    10: "the controller rejected the command",
-    100: "timed out waiting for the motion to finish",
-}
-"""What the SDK's return codes mean (xarm/x3/code.py APIState and XCONF.UxbusState, whose notes are brief)."""
-
-
-def describe_controller_code(error: int = 0, warn: int = 0) -> str:
-    """'C31 Collision Caused Abnormal Current' (an error), 'W11 Current controller cache is full' (a warning):
-    the code and the SDK's title for it (xarm/core/config/x_code.py)."""
-    try:
-        from xarm.core.config.x_code import ControllerErrorCodeMap, ControllerWarnCodeMap
-    except ImportError:  # the SDK is not installed (tests with a fake)
-        ControllerErrorCodeMap = ControllerWarnCodeMap = {}
-    parts = []
-    for letter, code, table in (("C", error, ControllerErrorCodeMap), ("W", warn, ControllerWarnCodeMap)):
-        if code:
-            title = table.get(code, table.get("other", {})).get("en", {}).get("title", "unknown code")
-            parts.append(f"{letter}{code} {title}")
-    return "; ".join(parts) or "no controller error or warning"
-
-
-def describe_code(code: int) -> str:
-    """What an SDK return code means, in a few words."""
-    return API_CODES.get(code, "see the xArm SDK's API codes")
-
-
-class _SdkPrint:
-    """Stands in for `print` inside the SDK's modules: one log record per call."""
-
-    def __call__(self, *args, sep=" ", end="\n", file=None, flush=False) -> None:
-        SDK_LOGGER.info(sep.join(str(a) for a in args))
-
-
-class _ToSdkLogger(logging.Handler):
-    def emit(self, record: logging.LogRecord) -> None:
-        SDK_LOGGER.handle(record)
-
-
-_quiet_done = False
-
-
-def quiet_sdk() -> None:
-    """Import xarm-python-sdk with stdout redirected and send its prints and logs to SDK_LOGGER (idempotent)."""
-    global _quiet_done
-    if _quiet_done:
-        return
-    with contextlib.redirect_stdout(io.StringIO()):
-        import xarm.wrapper  # noqa: F401  (prints SDK_VERSION at import)
-    from xarm.core.utils import log as sdk_log
-
-    for sdk_logger in (sdk_log.logger, sdk_log.origin_logger):
-        sdk_logger.handlers = [_ToSdkLogger()]
-        sdk_logger.propagate = False
-    for name, module in list(sys.modules.items()):
-        if name == "xarm" or name.startswith("xarm."):
-            module.print = _SdkPrint()
-    _quiet_done = True
-
-
-def _default_sdk_factory(ip: str) -> Any:
-    quiet_sdk()
-    from xarm.wrapper import XArmAPI
-
-    # do_not_open: we call connect() ourselves and check it; is_radian=False is the SDK default, stated here.
-    return XArmAPI(ip, is_radian=False, do_not_open=True)
+    def __init__(self, trip: WatchdogTrip):
+        super().__init__(trip.reason)
+        self.trip = trip
+        self.reason = trip.reason
 
 
 class XArmExecutor(Executor):
@@ -190,7 +104,11 @@ class XArmExecutor(Executor):
 
     sdk: an `XArmAPI`-like object (injected in tests); if None, one is created from `config.ip` by
     `sdk_factory`. The executor connects it if it is not connected, and then disconnects it after each
-    `execute`. clock/sleep: time sources (injected in tests).
+    `execute`. clock/sleep: time sources (injected in tests). run_log: where to write the run (optional).
+    calibration: what the run relies on (hand-eye, head pose), written to the log. head_monitor: an object
+    whose `check()` returns a `hairbot.robot.head_pose.HeadMotion` (re-registers the head before each
+    stroke); replan: called with (checked, motion) when the head moved, returns the trajectory to run instead
+    (None: refuse). head/T_flange_tip: the head model and tool the watchdog's clearance rule uses.
     """
 
     name = "xarm"
@@ -202,6 +120,10 @@ class XArmExecutor(Executor):
         sdk_factory: Callable[[str], Any] = _default_sdk_factory,
         clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], None] = time.sleep,
+        run_log: RunLog | None = None,
+        calibration: dict | None = None,
+        head_monitor: Any = None,
+        replan: Callable[[CheckedTrajectory, Any], CheckedTrajectory | None] | None = None,
     ):
         self.config = config or XArmConfig()
         self.config.validate()
@@ -212,7 +134,22 @@ class XArmExecutor(Executor):
         self._factory = sdk_factory
         self._clock = clock
         self._sleep = sleep
+        self.run_log: RunLog | None = None
+        self.calibration: dict | None = None
+        self.attach_run_log(run_log, calibration)
+        self.head_monitor = head_monitor
+        self.replan = replan
+        self.T_base_head: np.ndarray | None = None  # the head pose the watchdog uses (None: the planned one)
         self.log: list[str] = []
+        self._feed: ReportFeed | None = None
+        self._sent = 0
+
+    def attach_run_log(self, run_log: RunLog | None, calibration: dict | None = None) -> None:
+        """Write every later `execute` to `run_log` (on this executor's clock), with `calibration` in it."""
+        self.run_log = run_log
+        self.calibration = calibration
+        if run_log is not None:
+            run_log.set_clock(self._clock)
 
     # -- SDK plumbing ------------------------------------------------------------------------------------------
     @property
@@ -221,11 +158,20 @@ class XArmExecutor(Executor):
             self._sdk = self._factory(self.config.ip)
         return self._sdk
 
+    def _write(self, kind: str, **fields: Any) -> None:
+        if self.run_log is not None:
+            self.run_log.write(kind, **fields)
+
     def _call(self, name: str, *args, **kwargs) -> Any:
         """Call an SDK method, log it, and abort on a non-zero return code (int, or the first item of a tuple)."""
-        result = getattr(self.sdk, name)(*args, **kwargs)
+        try:
+            result = getattr(self.sdk, name)(*args, **kwargs)
+        except Exception:
+            self._write("call", name=name, args=_jsonable(args, kwargs), code=None)
+            raise
         code = result[0] if isinstance(result, (tuple, list)) else result
         self.log.append(f"{name} -> {code}")
+        self._write("call", name=name, args=_jsonable(args, kwargs), code=code)
         if code is not None and code != 0:
             raise _Abort(f"{name} returned code {code} ({self._explain(code)})")
         return result
@@ -258,6 +204,7 @@ class XArmExecutor(Executor):
             finally:  # the SDK sets a process-wide 1 s default socket timeout: give the process its own back
                 socket.setdefaulttimeout(default_timeout)
             self.log.append("connect" + (f" failed: {problem}" if problem else ""))
+            self._write("call", name="connect", args={}, code=1 if problem else 0)
             if problem:
                 ip = self.config.ip or "the controller"
                 raise ExecutionError(
@@ -288,67 +235,251 @@ class XArmExecutor(Executor):
 
     # -- execution ---------------------------------------------------------------------------------------------
     def _run(self, checked: CheckedTrajectory) -> ExecutionResult:
-        tr = checked.trajectory
         cfg = self.config
         self.log = []
-        sent = 0
         started = self._clock()
+        self._write_run_start(checked)
+        result: ExecutionResult | None = None
+        trip: WatchdogTrip | None = None
         try:
+            checked = self._check_head(checked)
             self.connect()
             try:
+                self._feed = ReportFeed(self.sdk, self._clock, self.run_log)
+                self._start_feed()
+                if cfg.limits is not None:
+                    self._apply_limits(checked)
+                enabled_at = self._clock()
                 self._enable(SERVO_MODE, "before streaming")
+                try:
+                    self._feed.wait_first(enabled_at, cfg.watchdog.first_report_timeout_s)
+                except ReportFeedError as exc:
+                    raise _Abort(str(exc)) from None
                 q_meas = self.read_joint_positions()
-                offset = float(np.abs(q_meas - tr.q[0]).max())
-                if offset > cfg.start_tolerance_rad:
-                    raise _Abort(
-                        f"the arm is {math.degrees(offset):.2f} deg from the trajectory start (tolerance "
-                        f"{math.degrees(cfg.start_tolerance_rad):.2f} deg); plan from the measured "
-                        "configuration"
-                    )
-                targets_deg = np.degrees(np.asarray(tr.q))  # [T, 6] rad -> deg, explicit
-                t0 = self._clock()
-                for k in range(len(tr)):
-                    lateness = self._clock() - (t0 + tr.t[k])
-                    if lateness > cfg.max_lateness_s:
-                        raise _Abort(f"streaming fell {lateness * 1000:.0f} ms behind at sample {k}")
-                    self._call_quiet("set_servo_angle_j", targets_deg[k].tolist(), is_radian=False, sample=k)
-                    sent += 1
-                    self._check_controller(f"at sample {k}")
-                    if k + 1 < len(tr):
-                        wait = t0 + tr.t[k + 1] - self._clock()  # hold the trajectory's rate
-                        if wait > 0:
-                            self._sleep(wait)
+                self._check_start(checked, q_meas)
+                self._stream(checked)
                 self._call("set_mode", POSITION_MODE)
                 self._call("set_state", 0)
+            except _Trip as exc:
+                trip = exc.trip
+                if trip.rule == "interrupted":
+                    self._stop_and_disable("interrupted by the operator (Ctrl-C)")
+                    result = self._result(False, self._sent, started, trip.reason, None, trip)
+                    raise KeyboardInterrupt from None
+                self._stop_and_disable(trip.reason)
+                result = self._result(False, self._sent, started, trip.reason, None, trip)
             except KeyboardInterrupt:
-                # The operator stopped us: stop the arm where it is (no automatic move), then let Ctrl-C through.
-                self._stop("interrupted by the operator")
+                # Ctrl-C outside the stream (or without our handler): stop where it is, motors off, let it through.
+                if result is None:
+                    self._stop_and_disable("interrupted by the operator (Ctrl-C)")
+                    result = self._result(False, self._sent, started, "interrupted by the operator (Ctrl-C)", None)
                 raise
             except Exception as exc:  # _Abort, or anything the SDK raises (a lost connection, ...)
                 reason = exc.reason if isinstance(exc, _Abort) else f"the SDK raised {exc!r}"
-                if sent == 0:  # nothing streamed yet: the arm has not moved for us, so do not move it now
+                if self._sent == 0:  # nothing streamed yet: the arm has not moved for us, so do not move it now
                     self._stop(reason)
                     recovered = None
                 else:
                     recovered = self._abort(reason, checked)
-                return ExecutionResult(
-                    executor=self.name,
-                    completed=False,
-                    samples_sent=sent,
-                    duration_s=self._clock() - started,
-                    aborted_reason=reason,
-                    recovered_to_safe_pose=recovered,
-                    log=list(self.log),
-                )
+                result = self._result(False, self._sent, started, reason, recovered)
+        except _Abort as exc:  # refused before connecting (the head moved)
+            result = self._result(False, 0, started, exc.reason, None)
         finally:
+            if self._feed is not None:
+                self._feed.stop()
             self.disconnect()
+            if result is None:
+                result = self._result(True, self._sent, started, "", None)
+            self._write_run_stop(result, trip)
+        return result
+
+    def _result(self, completed, sent, started, reason, recovered, trip: WatchdogTrip | None = None):
+        data = {"watchdog_trip": trip} if trip is not None else {}
         return ExecutionResult(
             executor=self.name,
-            completed=True,
+            completed=completed,
             samples_sent=sent,
             duration_s=self._clock() - started,
+            aborted_reason=reason,
+            recovered_to_safe_pose=recovered,
             log=list(self.log),
+            data=data,
         )
+
+    def _start_feed(self) -> None:
+        try:
+            self._feed.start()
+        except ReportFeedError as exc:
+            raise _Abort(str(exc)) from None
+
+    def _write_run_start(self, checked: CheckedTrajectory) -> None:
+        self._sent = 0
+        if self.run_log is None:
+            return
+        tr = checked.trajectory
+        self.run_log.header(self.name, self.config.ip)
+        self._write("config", xarm=_config_json(self.config))
+        if self.calibration is not None:
+            self._write("calibration", **self.calibration)
+        segments = [{"label": s.label, "start": s.start, "stop": s.stop} for s in tr.segments]
+        checks = [c.to_json() for c in checked.report.checks]
+        self._write("plan", rate_hz=tr.rate_hz, t=tr.t, q=tr.q, segments=segments, checks=checks, passed=checked.passed)
+
+    def _write_run_stop(self, result: ExecutionResult, trip: WatchdogTrip | None) -> None:
+        if self.run_log is None:
+            return
+        self._write(
+            "stop",
+            completed=result.completed,
+            reason=result.aborted_reason,
+            samples_sent=result.samples_sent,
+            recovered_to_safe_pose=result.recovered_to_safe_pose,
+            trip=None if trip is None else trip.to_json(),
+        )
+        self.run_log.flush()
+
+    def _check_head(self, checked: CheckedTrajectory) -> CheckedTrajectory:
+        """Before moving: has the head moved since planning? Re-plan through `replan`, or refuse."""
+        if self.head_monitor is None:
+            return checked
+        motion = self.head_monitor.check()
+        self.T_base_head = np.asarray(motion.T_base_head, dtype=np.float64)
+        self._write(
+            "check",
+            rule="head_motion",
+            passed=not motion.moved,
+            value=motion.shift_m,
+            limit=motion.limit_m,
+            unit="m",
+            detail=motion.reason,
+            angle_deg=motion.angle_deg,
+        )
+        if not motion.moved:
+            return checked
+        replanned = self.replan(checked, motion) if self.replan is not None else None
+        if replanned is None:
+            raise _Abort(f"{motion.reason}; re-plan from the new head pose (nothing moved)")
+        self.log.append(f"re-planned: {motion.reason}")
+        self.validate(replanned)
+        return replanned
+
+    def _apply_limits(self, checked: CheckedTrajectory) -> None:
+        limits = self.config.limits
+        try:
+            check_trajectory_against_caps(limits, checked.q, checked.trajectory.rate_hz)
+            read = apply_controller_limits(self.sdk, limits, self._call, self._sleep)
+        except LimitsNotVerified as exc:
+            self._write(
+                "check", rule="controller_limits", passed=False, value=None, limit=None, unit="", detail=str(exc)
+            )
+            raise _Abort(str(exc)) from None
+        self.log.append("controller limits verified: " + ", ".join(f"{k}={v:g}" for k, v in read.items()))
+        self._write(
+            "check", rule="controller_limits", passed=True, value=None, limit=None, unit="", detail="", read=read
+        )
+
+    def _check_start(self, checked: CheckedTrajectory, q_meas: np.ndarray) -> None:
+        tol = self.config.start_tolerance_rad
+        offset = float(np.abs(q_meas - checked.trajectory.q[0]).max())
+        self._write(
+            "check",
+            rule="start_offset",
+            passed=offset <= tol,
+            value=offset,
+            limit=tol,
+            unit="rad",
+            detail="measured joints vs the trajectory's first sample",
+        )
+        if offset > tol:
+            raise _Abort(
+                f"the arm is {math.degrees(offset):.2f} deg from the trajectory start (tolerance "
+                f"{math.degrees(tol):.2f} deg); plan from the measured configuration"
+            )
+
+    def _stream(self, checked: CheckedTrajectory) -> int:
+        """Send every sample at the trajectory's rate, each after the watchdog passed -> samples sent."""
+        from hairbot.head import default_head
+        from hairbot.robot.model import default_robot
+
+        cfg = self.config
+        tr = checked.trajectory
+        robot = default_robot()
+        T_base_head = self.T_base_head if self.T_base_head is not None else robot.T_base_head
+        watchdog = Watchdog(cfg.watchdog, tr.q[0], default_head(), T_base_head, robot.T_flange_tip, len(tr))
+        self._feed.attach(watchdog)
+        targets_deg = np.degrees(np.asarray(tr.q))  # [T, 6] rad -> deg, explicit
+        dt = 1.0 / tr.rate_hz
+        min_interval = cfg.min_send_interval_fraction * dt
+        previous = self._install_sigint(watchdog)
+        try:
+            t0 = self._clock()
+            last_send = -math.inf
+            for k in range(len(tr)):
+                now = self._clock()
+                trip = watchdog.check(now)
+                if trip is not None:
+                    self._write(
+                        "check",
+                        rule=trip.rule,
+                        passed=False,
+                        value=trip.value,
+                        limit=trip.limit,
+                        unit=trip.unit,
+                        detail=trip.detail,
+                    )
+                    raise _Trip(trip)
+                lateness = now - (t0 + tr.t[k])
+                if lateness > cfg.max_lateness_s:
+                    raise _Abort(f"streaming fell {lateness * 1000:.0f} ms behind at sample {k}")
+                if now < last_send + min_interval:
+                    self._sleep(last_send + min_interval - now)
+                self._call_quiet("set_servo_angle_j", targets_deg[k].tolist(), is_radian=False, sample=k)
+                last_send = self._clock()
+                watchdog.on_command(k, last_send, tr.q[k])
+                self._sent = k + 1
+                self._write("command", k=k, q=tr.q[k])
+                self._check_controller(f"at sample {k}")
+                if k + 1 < len(tr):
+                    wait = t0 + tr.t[k + 1] - self._clock()  # hold the trajectory's rate
+                    if wait > 0:
+                        self._sleep(wait)
+            trip = watchdog.check(self._clock())  # the last report may have arrived after the last sample
+            if trip is not None and trip.rule != "report_stalled":
+                raise _Trip(trip)
+        finally:
+            self._restore_sigint(previous)
+            self._write_watchdog_summary(watchdog)
+        return self._sent
+
+    def _write_watchdog_summary(self, watchdog: Watchdog) -> None:
+        stats = watchdog.stats
+        for time_s, error, clearance in stats.evaluations:
+            self._write(
+                "check",
+                rule="watchdog",
+                passed=True,
+                value=error,
+                limit=watchdog.config.max_tracking_error_rad,
+                unit="rad",
+                detail="tracking error at a report",
+                report_time=time_s,
+                tip_clearance_m=clearance,
+            )
+        self.log.append(
+            f"watchdog: {stats.reports} reports, max tracking error {math.degrees(stats.max_tracking_error_rad):.2f}"
+            f" deg, max report gap {stats.max_report_gap_s * 1000:.0f} ms, min tip clearance "
+            f"{stats.min_tip_clearance_m * 1000:.1f} mm"
+        )
+
+    def _install_sigint(self, watchdog: Watchdog) -> Any:
+        """Route Ctrl-C to the watchdog while streaming (main thread only) -> the previous handler."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        return signal.signal(signal.SIGINT, lambda signum, frame: watchdog.interrupt())
+
+    def _restore_sigint(self, previous: Any) -> None:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
     def _enable(self, mode: int, where: str) -> None:
         """Clear errors and warnings, enable the motors, enter `mode`, ready state; then wait `settle_s` and
@@ -366,6 +497,7 @@ class XArmExecutor(Executor):
         code = getattr(self.sdk, name)(*args, **kwargs)
         if code != 0:
             self.log.append(f"{name} -> {code} at sample {sample}")
+            self._write("call", name=name, args={"sample": sample}, code=code)
             raise _Abort(f"{name} returned code {code} at sample {sample} ({self._explain(code)})")
 
     def _check_controller(self, where: str, refresh: bool = False) -> None:
@@ -376,16 +508,35 @@ class XArmExecutor(Executor):
         error = getattr(self.sdk, "error_code", 0)
         if error:
             self.log.append(f"error_code {error} {where}")
+            self._write(
+                "check",
+                rule="controller_error",
+                passed=False,
+                value=error,
+                limit=0,
+                unit="",
+                detail=f"{describe_controller_code(error)} {where}",
+            )
             raise _Abort(f"controller error_code {error} {where} ({describe_controller_code(error)})")
 
     def _stop(self, reason: str) -> None:
         """set_state(4): stop the arm now (attempted whatever the SDK raises)."""
         self.log.append(f"abort: {reason}")
+        self._try("set_state", 4)
+
+    def _stop_and_disable(self, reason: str) -> None:
+        """Stop the arm (set_state(4)), then turn its motors off (motion_enable(False)); each attempted."""
+        self._stop(reason)
+        self._try("motion_enable", enable=False)
+
+    def _try(self, name: str, *args, **kwargs) -> None:
         try:
-            code = self.sdk.set_state(4)
-            self.log.append(f"set_state(4) -> {code}")
+            code = getattr(self.sdk, name)(*args, **kwargs)
+            self.log.append(f"{name}({', '.join(map(repr, args))}{'enable=False' if kwargs else ''}) -> {code}")
+            self._write("call", name=name, args=_jsonable(args, kwargs), code=code)
         except Exception as exc:
-            self.log.append(f"set_state(4) raised {exc!r}")
+            self.log.append(f"{name}{args} raised {exc!r}")
+            self._write("call", name=name, args=_jsonable(args, kwargs), code=None, raised=repr(exc))
 
     def _abort(self, reason: str, checked: CheckedTrajectory) -> bool | None:
         """Stop; then, if configured, recover and move slowly to the safe pose. -> recovered (None: not tried)."""
@@ -410,3 +561,16 @@ class XArmExecutor(Executor):
             return False
         self.log.append("reached the safe pose")
         return True
+
+
+def _jsonable(args: tuple, kwargs: dict) -> dict:
+    """An SDK call's arguments for the run log."""
+    out = {f"arg{i}": a for i, a in enumerate(args)}
+    out.update(kwargs)
+    return out
+
+
+def _config_json(config: XArmConfig) -> dict:
+    doc = asdict(config)
+    doc["start_tolerance_rad"] = float(doc["start_tolerance_rad"])
+    return doc

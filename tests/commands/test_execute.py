@@ -118,8 +118,10 @@ def test_execute_with_yes_streams_to_the_arm(monkeypatch, tmp_path, capsys):
     fake = _fake_arm(monkeypatch, default_robot().home_q)
     out_path = tmp_path / "run.json"
     code, out, err = run_cli(
-        ["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--yes", "--json", str(out_path)], capsys
-    )
+        ["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--yes", "--json", str(out_path),
+         "--log", str(tmp_path / "run.jsonl")],
+        capsys,
+    )  # fmt: skip
     assert code == 0, err
     doc = json.loads(out_path.read_text())
     servo = [c for c in fake.calls if c[0] == "set_servo_angle_j"]
@@ -163,8 +165,12 @@ def shared_host(monkeypatch):
     )
 
 
-def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, shared_host, capsys):  # noqa: F811
-    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
+def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, shared_host, tmp_path, capsys):  # noqa: F811
+    calibration = tmp_path / "hand_eye.json"
+    calibration.write_text('{"T_flange_camera": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}')
+    log = tmp_path / "run.jsonl"
+    argv = ["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes", "--log", str(log)]
+    code, out, err = run_cli([*argv, "--calibration", str(calibration)], capsys)
     assert code == 0, err
     n = len(sim_server.controller.events.servo_targets)
     assert n > 100 and f"executed {n} samples" in out and "arm at 127.0.0.1" in out
@@ -172,6 +178,11 @@ def test_execute_runs_a_whole_stroke_on_the_simulated_controller(sim_server, sha
         assert noise not in out and noise not in err
     final = np.array(sim_server.controller.events.servo_targets[-1][1])
     np.testing.assert_allclose(sim_server.controller.q, final, atol=np.radians(0.05))  # at rest at the end
+    from hairbot.executors.runlog import read_run_log
+
+    record = read_run_log(log)
+    assert f"wrote run log {log}" in out and record.stop_reason == "completed" and len(record.command_q) == n
+    assert record.calibration[0]["source"] == str(calibration) and "T_flange_camera" in record.calibration[0]
 
 
 def test_execute_refused_at_the_prompt_moves_nothing(sim_server, monkeypatch, capsys):  # noqa: F811
@@ -182,9 +193,15 @@ def test_execute_refused_at_the_prompt_moves_nothing(sim_server, monkeypatch, ca
     np.testing.assert_allclose(sim_server.controller.q, uf850.HOME_Q, atol=1e-12)
 
 
-def test_connection_dropped_mid_stroke_is_one_line_and_leaves_the_arm_stopped(sim_server, shared_host, capsys):  # noqa: F811
+def test_connection_dropped_mid_stroke_is_one_line_and_leaves_the_arm_stopped(
+    sim_server,  # noqa: F811
+    shared_host,
+    tmp_path,
+    capsys,
+):
     sim_server.controller.after_servo_commands(30, sim_server.drop_clients)
-    code, out, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes"], capsys)
+    argv = ["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes", "--log", str(tmp_path / "r")]
+    code, out, err = run_cli(argv, capsys)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1, err
     assert "aborted after 29 of" in lines[0] and "lost the connection to the controller at 127.0.0.1" in lines[0]
@@ -204,3 +221,28 @@ def test_execute_with_no_controller_listening_is_one_line(capsys):
     assert code == 2 and len(lines) == 1, err
     assert "cannot connect to the controller at 127.0.0.1" in lines[0] and "cable" in lines[0]
     assert "Traceback" not in err and "SDK_VERSION" not in out
+
+
+def test_ctrl_c_during_execute_is_one_line(sim_server, shared_host, tmp_path, capsys):  # noqa: F811
+    import _thread
+
+    from hairbot.executors.runlog import read_run_log
+
+    sim_server.controller.after_servo_commands(20, _thread.interrupt_main)  # as Ctrl-C would
+    log = tmp_path / "run.jsonl"
+    argv = ["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes", "--log", str(log)]
+    code, out, err = run_cli(argv, capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "interrupted by the operator (Ctrl-C): arm stopped, motors off" in lines[0]
+    assert sim_server.controller.state == 4 and not sim_server.controller.enabled
+    assert "Ctrl-C" in read_run_log(log).stop_reason
+
+
+def test_log_and_calibration_arguments(tmp_path, capsys):
+    code, _, err = run_cli(["--stroke", str(EXAMPLE), "--log", str(tmp_path / "r.jsonl")], capsys)
+    assert code == 2 and "--execute" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "cal.json"
+    bad.write_text("[1, 2]")
+    argv = ["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--calibration", str(bad)]
+    code, _, err = run_cli(argv, capsys)
+    assert code == 2 and "expected a JSON object" in err and len(err.strip().splitlines()) == 1

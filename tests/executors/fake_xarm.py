@@ -1,4 +1,7 @@
-"""A stand-in for xarm-python-sdk's `XArmAPI`: records every call and answers with configurable return codes."""
+"""A stand-in for xarm-python-sdk's `XArmAPI`: records every call and answers with configurable return codes.
+
+Its report stream is perfect: every registered report callback gets the latest angles (degrees, the SDK's
+default unit) when registered and after every servo target, as if the arm tracked each target at once."""
 
 from __future__ import annotations
 
@@ -18,6 +21,10 @@ class FakeXArm:
         self.servo_count = 0
         self.clock = None
         self.servo_times: list[float] = []
+        self.default_is_radian = False
+        self.collision_sensitivity = 3
+        self.reduced = {"mode": False, "tcp": 250.0, "joint": 3.14159}
+        self.callbacks = []
 
     def _code(self, name):
         code = self.codes.get(name, 0)
@@ -64,12 +71,58 @@ class FakeXArm:
             self.servo_times.append(self.clock())
         if self.error_after_servo is not None and self.servo_count >= self.error_after_servo:
             self.error_code = 31  # e.g. a collision detected by the controller
+        if code == 0:
+            self.angles_rad = np.radians(np.asarray(angles, float)) if not is_radian else np.asarray(angles, float)
+        self._report()
         return code
 
     def set_servo_angle(self, servo_id=None, angle=None, speed=None, mvacc=None, is_radian=None, wait=False):
         return self._record(
             "set_servo_angle", angle=list(angle), speed=speed, mvacc=mvacc, is_radian=is_radian, wait=wait
         )
+
+    def _report(self):
+        for callback in self.callbacks:
+            callback(
+                {
+                    "joints": list(np.degrees(self.angles_rad)) + [0.0],
+                    "error_code": self.error_code,
+                    "warn_code": 0,
+                    "state": 2,
+                }
+            )
+
+    def register_report_callback(self, callback=None, **what):
+        self.callbacks.append(callback)
+        self._report()
+        return True
+
+    def release_report_callback(self, callback=None):
+        self.callbacks.remove(callback)
+        return True
+
+    def set_collision_sensitivity(self, value, wait=True):
+        code = self._record("set_collision_sensitivity", value)
+        self.collision_sensitivity = value
+        return code
+
+    def set_reduced_max_tcp_speed(self, speed):
+        self.reduced["tcp"] = speed
+        return self._record("set_reduced_max_tcp_speed", speed)
+
+    def set_reduced_max_joint_speed(self, speed, is_radian=None):
+        self.reduced["joint"] = speed if is_radian else np.radians(speed)
+        return self._record("set_reduced_max_joint_speed", speed, is_radian=is_radian)
+
+    def set_reduced_mode(self, on):
+        self.reduced["mode"] = bool(on)
+        return self._record("set_reduced_mode", on)
+
+    def get_reduced_states(self, is_radian=None):
+        code = self._record("get_reduced_states", is_radian=is_radian)
+        r = self.reduced
+        joint = r["joint"] if is_radian else np.degrees(r["joint"])
+        return code, [int(r["mode"]), [0] * 6, r["tcp"], joint, [0.0] * 14, 0, 0]
 
     def names(self):
         return [c[0] for c in self.calls]

@@ -52,8 +52,16 @@ def test_xarm_call_sequence_and_units(checked):
     assert result.completed, result.aborted_reason
     T = len(checked.t)
     names = fake.names()
-    assert names[:7] == [
+    limits = [
+        "set_collision_sensitivity",
+        "set_reduced_max_tcp_speed",
+        "set_reduced_max_joint_speed",
+        "set_reduced_mode",
+        "get_reduced_states",
+    ]
+    assert names[:12] == [
         "connect",
+        *limits,  # set and read back before the motors are enabled
         "clean_error",
         "clean_warn",
         "motion_enable",
@@ -61,9 +69,9 @@ def test_xarm_call_sequence_and_units(checked):
         "set_state",
         "get_servo_angle",
     ]
-    assert fake.calls[3][2] == {"enable": True}
-    assert fake.calls[4][1] == (1,) and fake.calls[5][1] == (0,)  # servo mode, motion state
-    assert fake.calls[6][2] == {"is_radian": True}
+    assert fake.calls[8][2] == {"enable": True}
+    assert fake.calls[9][1] == (1,) and fake.calls[10][1] == (0,)  # servo mode, motion state
+    assert fake.calls[11][2] == {"is_radian": True}
     servo = [c for c in fake.calls if c[0] == "set_servo_angle_j"]
     assert len(servo) == T == result.samples_sent
     sent = np.array([c[1][0] for c in servo])
@@ -194,5 +202,28 @@ def test_xarm_sdk_exception_aborts_and_ctrl_c_stops(checked):
     names = fake.names()
     last_servo = len(names) - 1 - names[::-1].index("set_servo_angle_j")
     assert names.count("set_servo_angle_j") == 3  # the 4th call raised
-    assert names[last_servo + 1 :] == ["set_state", "disconnect"]  # stopped where it was, no automatic move
-    assert fake.calls[-2][1] == (4,)
+    assert names[last_servo + 1 :] == ["set_state", "motion_enable", "disconnect"]  # stopped, motors off
+    assert fake.calls[-3][1] == (4,) and fake.calls[-2][2] == {"enable": False}  # no automatic move
+
+
+def test_xarm_never_bursts_to_catch_up_after_a_stall(checked):
+    """A 35 ms stall at sample 50: the next targets go out at least half a period apart until back on schedule."""
+    holder = {}
+
+    def stall(n):
+        if n == 50:
+            holder["clock"].now += 0.035
+        return 0
+
+    ex, fake, clock = make_executor(checked, codes={"set_servo_angle_j": stall})
+    holder["clock"] = clock
+    result = ex.execute(checked)
+    assert result.completed, result.aborted_reason
+    times = np.array(fake.servo_times)  # sample 50 is recorded after its stall
+    gaps = np.diff(times)
+    dt = 1.0 / checked.trajectory.rate_hz
+    assert gaps.min() >= 0.5 * dt - 1e-12  # never two targets closer than half a period
+    assert gaps[49] == pytest.approx(dt + 0.035)
+    np.testing.assert_allclose(gaps[50:57], 0.5 * dt, atol=1e-12)  # 35 ms made up 5 ms per sample
+    assert gaps[57] == pytest.approx(dt)
+    np.testing.assert_allclose(times[-100:] - times[0], checked.t[-100:], atol=1e-9)  # back on schedule

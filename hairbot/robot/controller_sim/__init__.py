@@ -8,7 +8,7 @@
 `hairbot controller-sim` runs it in the foreground.
 """
 
-from hairbot.robot.controller_sim.controller import ControllerConfig, SimulatedController
+from hairbot.robot.controller_sim.controller import ControllerConfig, ControllerLimits, SimulatedController
 from hairbot.robot.controller_sim.server import ControllerSimError, ControllerSimServer
 
-__all__ = ["ControllerConfig", "ControllerSimError", "ControllerSimServer", "SimulatedController"]
+__all__ = ["ControllerConfig", "ControllerLimits", "ControllerSimError", "ControllerSimServer", "SimulatedController"]

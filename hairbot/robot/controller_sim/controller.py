@@ -21,7 +21,14 @@ supplies the report packets. Everything is in joint space (no dynamics, no colli
 - `set_state(4)` stops the arm where it is (the reference is frozen; no deceleration ramp is modelled); the
   loss of the command connection does the same (`on_disconnect`).
 
-Test hooks: `inject_error`, `inject_warning`, `press_emergency_stop` / `release_emergency_stop`, and
+Safety settings the executor sets before motion and reads back (`ControllerLimits`): collision sensitivity
+(SET_COLLIS_SENS, answered in every report packet), reduced mode on/off (SET_REDUCED_MODE / GET_REDUCED_MODE)
+and its TCP and joint speed caps (SET_REDUCED_TRSV / SET_REDUCED_P2PV), all answered by GET_REDUCED_STATE.
+They are stored and answered, not enforced (no collision model, no Cartesian speed supervision).
+
+Test hooks (faults): `inject_error`, `inject_warning`, `press_emergency_stop` / `release_emergency_stop`,
+`stick_joint` (a joint stops following its reference: a jammed joint, or one held by an obstacle),
+`pause_reports` / `resume_reports` (the report stream stalls while the connections stay open), and
 `after_servo_commands(n, action)` to do any of these (or drop the connection: the server's `drop_clients`)
 when the n-th servo target arrives, i.e. mid-stroke. Thread-safe: one lock around all state.
 """
@@ -47,6 +54,8 @@ ERROR_SPEED_LIMIT = 24
 """Controller error "Speed Exceeds Limit". [SDK] x_code.ControllerErrorCodeMap"""
 ERROR_COLLISION = 31
 """Controller error "Collision Caused Abnormal Current". [SDK] x_code.ControllerErrorCodeMap"""
+COLLISION_SENSITIVITY_RANGE = range(0, 6)
+"""Collision sensitivity 0 (detection off) .. 5 (most sensitive). [SDK] XArmAPI.set_collision_sensitivity"""
 ROBOT_TYPE_850 = 12
 """The 850's robot type (XARM6_X12), as the report and the version string give it. [SDK] XCONF.Robot.Type"""
 
@@ -104,6 +113,20 @@ class ControllerConfig:
 
 
 @dataclass
+class ControllerLimits:
+    """The controller's own safety settings (what the SDK's setters store and its getters answer)."""
+
+    collision_sensitivity: int = 3
+    """0 (collision detection off) .. 5 (most sensitive)."""
+    reduced_mode: bool = False
+    """Reduced mode on: the reduced speed caps apply."""
+    reduced_tcp_speed_mm_s: float = 250.0
+    """TCP speed cap in reduced mode, mm/s."""
+    reduced_joint_speed_rad_s: float = math.pi
+    """Joint speed cap in reduced mode, rad/s."""
+
+
+@dataclass
 class _Move:
     """A queued controller-planned joint move (MOVE_JOINT)."""
 
@@ -153,6 +176,9 @@ class SimulatedController:
         self._triggers: list[_Trigger] = []
         self._t = self._clock()
         self.events = ControllerEvents()
+        self.limits = ControllerLimits()
+        self._stuck: dict[int, float] = {}  # joint index -> the angle it is stuck at, rad
+        self.reports_paused = False
 
     # -- model -------------------------------------------------------------------------------------------------
     def advance(self) -> None:
@@ -170,6 +196,8 @@ class SimulatedController:
             for k in range(1, cycles_to_run + 1):
                 self._plan_reference(t0 + k * dt, dt)
                 self.q += (self.q_ref - self.q) * alpha
+                for joint, angle in self._stuck.items():
+                    self.q[joint] = angle
             self._t = t0 + cycles * dt
 
     def _plan_reference(self, t: float, dt: float) -> None:
@@ -254,6 +282,38 @@ class SimulatedController:
         with self._lock:
             self._estop_pressed = False
 
+    def stick_joint(self, joint: int) -> None:
+        """Joint `joint` (0-based) stops where it is: its reference moves on, its measured angle does not."""
+        with self._lock:
+            self.advance()
+            if not 0 <= joint < uf850.NUM_JOINTS:
+                raise ConfigError(f"stick_joint: expected a joint index 0..5, got {joint}")
+            self._stuck[int(joint)] = float(self.q[joint])
+
+    def pause_reports(self) -> None:
+        """The report stream stalls: report connections stay open but no packet is sent."""
+        self.reports_paused = True
+
+    def resume_reports(self) -> None:
+        """Report packets flow again."""
+        self.reports_paused = False
+
+    def when_moves_done(self, callback: Callable[[int], None]) -> bool:
+        """Call `callback(code)` when the queued moves finish (FEEDBACK_CHECK) -> False if none is queued."""
+        with self._lock:
+            if not self._moves:
+                return False
+            last = self._moves[-1]
+            previous = last.on_finish
+
+            def both(code: int) -> None:
+                if previous is not None:
+                    previous(code)
+                callback(code)
+
+            last.on_finish = both
+            return True
+
     def after_servo_commands(self, count: int, action: Callable[[], None]) -> None:
         """Call `action` when the `count`-th servo target (MOVE_SERVOJ) arrives, before it is handled."""
         with self._lock:
@@ -280,6 +340,7 @@ class SimulatedController:
                 warn_code=self.warn_code,
                 robot_type=ROBOT_TYPE_850,
                 axis=uf850.NUM_JOINTS,
+                collision_sensitivity=self.limits.collision_sensitivity,
             )
 
     def _tcp_pose(self) -> tuple[float, ...]:
@@ -396,6 +457,44 @@ class SimulatedController:
             self._moves.append(_Move(target, float(values[7]), float(values[8]), feedback))
         return self.status_byte(), b""
 
+    def _set_collision_sensitivity(self, params, feedback):
+        if not params or params[0] not in COLLISION_SENSITIVITY_RANGE:
+            return self.status_byte(invalid=True), b""
+        self.limits.collision_sensitivity = int(params[0])
+        return self.status_byte(), b""
+
+    def _set_reduced_mode(self, params, feedback):
+        if not params or params[0] not in (0, 1):
+            return self.status_byte(invalid=True), b""
+        self.limits.reduced_mode = bool(params[0])
+        return self.status_byte(), b""
+
+    def _get_reduced_mode(self, params, feedback):
+        return self.status_byte(), bytes([int(self.limits.reduced_mode)])
+
+    def _set_reduced_tcp_speed(self, params, feedback):
+        (speed,) = parse_floats(params, 1)
+        if not (speed > 0 and math.isfinite(speed)):
+            return self.status_byte(invalid=True), b""
+        self.limits.reduced_tcp_speed_mm_s = float(speed)
+        return self.status_byte(), b""
+
+    def _set_reduced_joint_speed(self, params, feedback):
+        (speed,) = parse_floats(params, 1)
+        if not (speed > 0 and math.isfinite(speed)):
+            return self.status_byte(invalid=True), b""
+        self.limits.reduced_joint_speed_rad_s = float(speed)
+        return self.status_byte(), b""
+
+    def _get_reduced_state(self, params, feedback):
+        """79 bytes: on u8 | TCP boundary 6 x s16 (mm, not modelled: 0) | TCP speed, joint speed 2 x f32 | joint
+        ranges 14 x f32 (the joint limits) | fence on u8 | collision rebound u8. [SDK] get_reduced_states"""
+        lim = self.limits
+        ranges = np.stack([uf850.JOINT_LOWER, uf850.JOINT_UPPER], axis=1).ravel().tolist()
+        payload = bytes([int(lim.reduced_mode)]) + bytes(12)
+        payload += floats([lim.reduced_tcp_speed_mm_s, lim.reduced_joint_speed_rad_s], 2) + floats(ranges, 14)
+        return self.status_byte(), payload + bytes([0, 0])
+
     def _get_joint_pos(self, params, feedback):
         return self.status_byte(), floats(self.q, 7)
 
@@ -420,7 +519,13 @@ class SimulatedController:
         Reg.MOVE_SERVOJ: _move_servoj,
         Reg.GET_TCP_POSE: _get_tcp_pose,
         Reg.GET_JOINT_POS: _get_joint_pos,
-        Reg.FEEDBACK_CHECK: _ok,
+        Reg.FEEDBACK_CHECK: _ok,  # the server sends its feedback when the queued moves are done
+        Reg.SET_COLLIS_SENS: _set_collision_sensitivity,
+        Reg.SET_REDUCED_TRSV: _set_reduced_tcp_speed,
+        Reg.SET_REDUCED_P2PV: _set_reduced_joint_speed,
+        Reg.GET_REDUCED_MODE: _get_reduced_mode,
+        Reg.SET_REDUCED_MODE: _set_reduced_mode,
+        Reg.GET_REDUCED_STATE: _get_reduced_state,
         Reg.SET_FEEDBACK_TYPE: _ok,  # the server keeps the type per connection
     }
 

@@ -56,8 +56,14 @@ class Reg:
     SET_MODE = 19
     MOVE_JOINT = 23
     MOVE_SERVOJ = 29
+    SET_COLLIS_SENS = 37
     GET_TCP_POSE = 41
     GET_JOINT_POS = 42
+    SET_REDUCED_TRSV = 47
+    SET_REDUCED_P2PV = 48
+    GET_REDUCED_MODE = 49
+    SET_REDUCED_MODE = 50
+    GET_REDUCED_STATE = 53
     FEEDBACK_CHECK = 253
     SET_FEEDBACK_TYPE = 254
 
@@ -136,6 +142,7 @@ class ReportFields:
     warn_code: int
     robot_type: int
     axis: int
+    collision_sensitivity: int = 3
 
 
 def report_packet(f: ReportFields, size: int) -> bytes:
@@ -145,7 +152,7 @@ def report_packet(f: ReportFields, size: int) -> bytes:
     body += floats(f.angles_rad, 7) + floats(f.tcp_pose, 6) + floats([], 7)  # torques: not modelled
     body += bytes([motors, motors, f.error_code, f.warn_code])
     body += floats([], 6) + floats([], 4)  # tcp offset, tcp payload
-    body += bytes([3, 3])  # collision and teaching sensitivity (0..5)
+    body += bytes([f.collision_sensitivity, 3])  # collision and teaching sensitivity (0..5)
     body += floats([0.0, 0.0, -1.0], 3)  # gravity direction
     body += bytes([f.robot_type, f.axis, 0, 0, 0, 0])  # type, axis, master/slave id, motor tid/fid
     body += b"\0" * 30  # version string (the SDK reads it from GET_VERSION)

@@ -205,16 +205,30 @@ class ControllerSimServer:
                 status = self.controller.status_byte()
                 conn.send(encode_feedback(request.trans_id, request.prot_id, request.register, status, code, _us()))
 
+        if request.register == Reg.FEEDBACK_CHECK and conn.feedback_type & FEEDBACK_MOTION_FINISH:
+
+            def feedback(code: int, request=request) -> None:
+                status = self.controller.status_byte()
+                conn.send(encode_feedback(request.trans_id, request.prot_id, request.register, status, code, _us()))
+
         status, payload = self.controller.handle(request, feedback)
-        return conn.send(encode_response(request, status, payload))
+        sent = conn.send(encode_response(request, status, payload))
+        if (
+            request.register == Reg.FEEDBACK_CHECK
+            and feedback is not None
+            and not self.controller.when_moves_done(feedback)
+        ):
+            feedback(0)  # nothing queued: every task is finished
+        return sent
 
     def _report_loop(self, conn: _Connection) -> None:
         size = self._sizes[conn.port]
         period = self.controller.config.report_period_s
         try:
             while not self._stop.is_set() and conn.open:
-                if not conn.send(report_packet(self.controller.report_fields(), size)):
-                    break
+                if not self.controller.reports_paused:
+                    if not conn.send(report_packet(self.controller.report_fields(), size)):
+                        break
                 self._stop.wait(period)
         finally:
             conn.close()
