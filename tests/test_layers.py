@@ -24,12 +24,12 @@ LAYERS = (
     ("hairbot.dynamics",),
     ("hairbot.perception",),
     ("hairbot.planning",),
-    ("hairbot.demos",),
+    ("hairbot.demos", "hairbot.viewer"),
     ("hairbot.commands", "hairbot.cli"),
     ("hairbot",),
 )
 """Left (bottom) to right (top): errors, strokes and model assets; hair; simulator; state and metrics; scene;
-robot; executors; dataset; dynamics; perception; planning; demos; the command line."""
+robot; executors; dataset; dynamics; perception; planning; demos and the viewer; the command line."""
 
 COMPAT_ALIASES = {"hairbot.robot.executors", "hairbot.robot.sim_executor"}
 """Old module paths kept importable: each only re-exports the names that moved up, with a DeprecationWarning."""
