@@ -176,7 +176,10 @@ def move_at_rest(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, dt: float)
     inp.target_position = np.asarray(q1, float).tolist()
     for name in ("current_velocity", "current_acceleration", "target_velocity", "target_acceleration"):
         setattr(inp, name, [0.0] * uf850.NUM_JOINTS)
-    result = otg.calculate(inp, traj)
+    try:
+        result = otg.calculate(inp, traj)
+    except ruckig.RuckigError as exc:
+        raise TimingError(f"Ruckig rejected the rest-to-rest move: {str(exc).strip().splitlines()[0]}") from None
     if result != ruckig.Result.Working:
         raise TimingError(
             f"Ruckig failed on the rest-to-rest move from {np.round(q0, 4).tolist()} to "
@@ -211,7 +214,9 @@ def ruckig_through_states(
         try:
             result = otg.calculate(inp, traj)
         except ruckig.RuckigError as exc:  # raised for states that must break a limit
-            raise TimingError(f"Ruckig rejected the states of segment {i}: {str(exc).strip()}") from None
+            raise TimingError(
+                f"Ruckig rejected the states of segment {i}: {str(exc).strip().splitlines()[0]}"
+            ) from None
         if result != ruckig.Result.Working:
             raise TimingError(
                 f"Ruckig failed on segment {i} (q {np.round(q[i], 4).tolist()} -> "
@@ -238,11 +243,18 @@ def _path_profile(length: float, speed: float, ramp_s: float, dt: float):
     inp = ruckig.InputParameter(1)
     inp.current_position, inp.target_position = [0.0], [float(length)]
     inp.max_velocity = [speed]
-    inp.max_acceleration = [2.0 * speed / ramp_s]
+    # The peak acceleration of a jerk-limited ramp to `speed` is sqrt(jerk x speed) = 2 speed / ramp_s exactly:
+    # an acceleration limit at that value is the profile's degenerate case, where Ruckig raises for some
+    # inputs. A limit 0.1 % above it is never reached and leaves the profile the same.
+    inp.max_acceleration = [2.0 * speed / ramp_s * 1.001]
     inp.max_jerk = [4.0 * speed / ramp_s**2]
     inp.duration_discretization = ruckig.DurationDiscretization.Discrete
     traj = ruckig.Trajectory(1)
-    if otg.calculate(inp, traj) != ruckig.Result.Working:
+    try:
+        result = otg.calculate(inp, traj)
+    except ruckig.RuckigError:
+        result = None
+    if result != ruckig.Result.Working:
         raise TimingError(f"Ruckig failed on the path profile (length {length:.4g}, speed {speed:.4g})")
     p, v, a = (x[:, 0] for x in _sample(traj, dt, include_end=True))
     p[-1], v[-1], a[-1] = length, 0.0, 0.0

@@ -13,6 +13,7 @@ from hairbot.robot.timing import (
     JointLimits,
     TimingConfig,
     TimingError,
+    _path_profile,
     concatenate,
     move_at_rest,
     ruckig_through_states,
@@ -185,3 +186,17 @@ def test_plan_config_validation_names_the_field():
     ):
         with pytest.raises(ConfigError, match=f"PlanConfig.{field}"):
             PlanConfig(**{field: bad}).validate()
+
+
+@pytest.mark.parametrize(
+    ("length", "speed", "peak_acceleration"),
+    [(0.30000000000000004, 0.92261524727156, 5.6747926299864115), (0.1, 0.2, 1.0)],
+)
+def test_path_profile_times_the_inputs_ruckig_raised_on_within_the_nominal_limits(length, speed, peak_acceleration):
+    # The first: a stroke the planner sampled, whose profile at the degenerate acceleration limit (exactly the
+    # jerk-limited ramp's peak) made Ruckig raise.
+    ramp = 2.0 * speed / peak_acceleration
+    s, sd, sdd = _path_profile(length, speed, ramp, 0.01)
+    assert s[0] == 0.0 and s[-1] == length and sd[0] == sd[-1] == 0.0
+    assert np.all(np.diff(s) >= 0)
+    assert np.abs(sd).max() <= speed * (1 + 1e-9) and np.abs(sdd).max() <= peak_acceleration * (1 + 1e-9)
