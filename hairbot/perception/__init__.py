@@ -34,6 +34,14 @@ _WHERE = {
     "capture_directions": ".capture",
     "plan_capture": ".capture",
     "sphere_poses": ".capture",
+    "PerceptionConfig": ".pipeline",
+    "PerceptionResult": ".pipeline",
+    "estimate_state": ".pipeline",
+    "view_quality": ".pipeline",
+    "capture_poses": ".simulate",
+    "render_views": ".simulate",
+    "simulated_hair": ".simulate",
+    "state_errors": ".simulate",
 }
 
 __all__ = list(_WHERE)

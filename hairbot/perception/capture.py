@@ -126,6 +126,7 @@ def plan_capture(
     q_start: np.ndarray | None = None,
     dwell_s: float = 0.2,
     speed_m_s: float = 0.1,
+    directions: np.ndarray | None = None,
 ) -> CapturePlan:
     """Reach the viewpoints in order and join them into one checked trajectory.
 
@@ -137,7 +138,8 @@ def plan_capture(
     cannot reach, or whose arc breaks a rule (the IK avoids the scene, not the arm's own links), is reported
     in `skipped` and the next one is tried from the same view. Free-space moves are slowed to keep the
     near-head speed cap. robot: a `hairbot.robot.model.RobotModel` (None: the default scene); q_start: [6]
-    rad (None: home)."""
+    rad (None: home); directions: [V, 3] unit viewpoint directions in capture order (None:
+    `capture_directions(config)`)."""
     from hairbot.robot.ik import StrokeIK
     from hairbot.robot.model import default_robot
     from hairbot.robot.safety import check_trajectory
@@ -173,7 +175,8 @@ def plan_capture(
         return move
 
     poses, qs, dirs, pieces, arcs, skipped = [], [], [], [], [], []
-    for i, d in enumerate(capture_directions(config)):
+    todo = capture_directions(config) if directions is None else np.asarray(directions, dtype=np.float64)
+    for i, d in enumerate(todo):
         if not dirs:
             tips, axes, seed = (centre + config.tip_radius_m * d)[None], d[None], q_start
         else:
@@ -229,6 +232,21 @@ def plan_capture(
     plan.report = check_trajectory(traj.t, traj.q, traj.qd, traj.qdd, robot)
     plan.view_samples = samples
     return plan
+
+
+def spread_subset(directions: np.ndarray, count: int) -> np.ndarray:
+    """Indices (sorted) of `count` of the unit directions [V, 3] spread as evenly as possible (farthest-point
+    sampling from the first)."""
+    directions = np.asarray(directions, dtype=np.float64)
+    if count >= len(directions):
+        return np.arange(len(directions))
+    chosen = [0]
+    closest = directions @ directions[0]  # cosine to the nearest chosen direction
+    for _ in range(count - 1):
+        pick = int(np.argmin(closest))
+        chosen.append(pick)
+        closest = np.maximum(closest, directions @ directions[pick])
+    return np.sort(np.asarray(chosen))
 
 
 def _great_circle(a: np.ndarray, b: np.ndarray, radius: float, step: float) -> np.ndarray:

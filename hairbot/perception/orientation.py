@@ -326,7 +326,8 @@ def orientation_to_rgb(orientation: OrientationMap, mask: np.ndarray | None = No
 
 
 def confidence_to_gray(orientation: OrientationMap) -> np.ndarray:
-    """uint8 [H, W] picture of the confidence, normalised by its 99th percentile."""
+    """uint8 RGB [H, W, 3] grey picture of the confidence, normalised by its 99th percentile."""
     conf = orientation.confidence
     scale = np.percentile(conf[conf > 0], 99) if (conf > 0).any() else 1.0
-    return np.clip(conf / max(scale, 1e-12) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    grey = np.clip(conf / max(scale, 1e-12) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return np.repeat(grey[..., None], 3, axis=-1)
