@@ -3,8 +3,8 @@ each layer (`hairbot.viewer.layers`), the keep-out zones and the arm's tool path
 
 Scene graph (world frame, z up, m): /scene/<geom> the scene's visual meshes (the arm's move with each frame's
 arm configuration), /floor, /track (the comb tip's world path of an arm track), /head (the head frame: hair,
-voxels, motion map, stroke, comb, keep-out zones as children), /beside (a copy of the head frame shifted by
-`ViewerConfig.beside_offset_m`, holding the second hair).
+voxels, motion map, stroke, comb, keep-out zones, camera frusta as children), /beside (a copy of the head
+frame shifted by `ViewerConfig.beside_offset_m`, holding the second hair).
 """
 
 from __future__ import annotations
@@ -57,6 +57,8 @@ class ViewerConfig:
     """Layers on at the start."""
     keepout: bool = False
     """Keep-out zones on at the start."""
+    cameras: bool = False
+    """Perception camera frusta on at the start."""
 
     def validate(self) -> "ViewerConfig":
         require(self, 0 <= self.port <= 65535, "port", "0..65535 (0: any free port)")
@@ -180,6 +182,7 @@ class Viewer:
         beside = T[:3, 3] + np.asarray(self.config.beside_offset_m)
         scene.add_frame("/beside", show_axes=False, position=beside, wxyz=head_wxyz)
         self._add_keepout()
+        self._frusta = self._send("/head/cameras", self._camera_frusta(), width_px=1.5, visible=self.config.cameras)
         if self.source.arm_track is not None:
             tips = self.scene.tip_path_world(self.source.arm_track)
             self._send("/track", tip_path(tips, TRACK_START, TRACK_END), width_px=3.0)
@@ -202,6 +205,15 @@ class Viewer:
                     visible=visible,
                 )
             )
+
+    def _camera_frusta(self) -> Segments:
+        """The source's perception views, or the default capture's viewpoints."""
+        from hairbot.perception.cameras import Intrinsics
+        from hairbot.viewer.frusta import capture_frusta, frustum_segments
+
+        if self.source.camera_poses is not None:
+            return frustum_segments(self.source.camera_poses, self.source.camera_intrinsics or Intrinsics.d405())
+        return capture_frusta()
 
     def _send(self, name: str, payload: Segments | Points | None, width_px: float = 2.0, visible: bool = True):
         """Put a payload under `name` (replacing what was there); None removes the node."""
@@ -262,6 +274,7 @@ class Viewer:
             }
             checks = {k: gui.add_checkbox(text, getattr(self.toggles, k)) for k, text in boxes.items()}
             keepout = gui.add_checkbox("keep-out zones", self.config.keepout)
+            cameras = gui.add_checkbox(self._cameras_label(), self.config.cameras)
             scene = gui.add_checkbox("scene (arm, head, table)", True)
 
         @color.on_update
@@ -283,10 +296,20 @@ class Viewer:
                 if handle is not None:
                     handle.visible = bool(keepout.value)
 
+        @cameras.on_update
+        def _(_) -> None:
+            if self._frusta is not None:
+                self._frusta.visible = bool(cameras.value)
+
         @scene.on_update
         def _(_) -> None:
             for handle in self._mesh_handles.values():
                 handle.visible = bool(scene.value)
+
+    def _cameras_label(self) -> str:
+        if self.source.camera_poses is not None:
+            return f"cameras ({len(self.source.camera_poses)} perception views)"
+        return "cameras (default capture views)"
 
     def _add_curve(self, what: str, values: np.ndarray) -> None:
         from viser import uplot

@@ -32,16 +32,31 @@ class DatasetSource(Source):
 
     @classmethod
     def open(cls, root: Path) -> "DatasetSource":
-        """Every kept transition of the dataset at `root` (all splits)."""
+        """Every kept transition of the dataset at `root` (all splits); while it is still being generated, of
+        the styles whose shards are all written."""
         from hairbot.data.dataset import TransitionDataset
+        from hairbot.data.store import complete_shards, read_manifest
 
         try:
-            dataset = TransitionDataset(root, split="all", motion_map=False, strands=True)
+            manifest = read_manifest(root)
+            present = complete_shards(root)
+            styles = [
+                s
+                for s in manifest["config"]["styles"]
+                if all(u in present for u in manifest["units"] if u.rsplit("-", 1)[0] == s)
+            ]
+            if not styles:
+                raise ViewerError(f"{root}: no style of the dataset is complete yet ({len(present)} shards written)")
+            dataset = TransitionDataset(root, split="all", styles=styles, motion_map=False, strands=True)
         except HairbotError as exc:
-            raise ViewerError(f"{root}: {exc}") from None
+            raise ViewerError(str(exc) if str(root) in str(exc) else f"{root}: {exc}") from None
+        except (KeyError, TypeError) as exc:
+            raise ViewerError(f"{root}: dataset.json lacks {exc} (not a `hairbot data generate` manifest)") from None
         if len(dataset) == 0:
             raise ViewerError(f"{root}: the dataset holds no kept transition")
-        return cls(dataset, root)
+        total = len(manifest["config"]["styles"])
+        partial = f" ({len(styles)} of {total} styles complete)" if len(styles) < total else ""
+        return cls(dataset, root, f"dataset {Path(root).name}: {len(dataset)} transitions{partial}")
 
     def __len__(self) -> int:
         return 2 * len(self.dataset)

@@ -74,6 +74,11 @@ class Source:
     """[T, 6] rad, every arm configuration of the track (planned or executed), or None."""
     scene_path: Path | None = None
     """The MuJoCo scene to draw; None: the combing scene."""
+    camera_poses: np.ndarray | None = None
+    """[V, 4, 4] T_head_cam (OpenCV axes) of the source's perception views, or None (the viewer then offers
+    the default capture's viewpoints)."""
+    camera_intrinsics: object | None = None
+    """`hairbot.perception.cameras.Intrinsics` of those views; None: the D405's."""
 
     def __len__(self) -> int:
         raise NotImplementedError

@@ -11,10 +11,13 @@ from hairbot.viewer.payloads import Points
 
 MAX_VOXEL_POINTS = 80_000
 """Most occupied voxels sent; a fuller state sends every k-th (in index order)."""
+VOXEL_POINT_FRACTION = 0.6
+"""Drawn size of a voxel's point over the voxel edge: smaller than 1 so the hair shows between them."""
 
 
 def voxel_points(state: HairState, max_points: int = MAX_VOXEL_POINTS) -> Points:
-    """Occupied voxels of one (unbatched) numpy state -> Points, at most `max_points`, `grid.voxel_m` across."""
+    """Occupied voxels of one (unbatched) numpy state -> Points at most `max_points`,
+    VOXEL_POINT_FRACTION * grid.voxel_m across."""
     state = state.to_numpy() if state.is_torch else state
     if state.batch_shape:
         state = state[0]
@@ -24,7 +27,7 @@ def voxel_points(state: HairState, max_points: int = MAX_VOXEL_POINTS) -> Points
     grid = state.grid
     centres = np.asarray(grid.origin_m) + (occupied + 0.5) * grid.voxel_m
     directions = np.asarray(state.orientation)[tuple(occupied.T)]
-    return Points(centres, orientation_colors(directions), grid.voxel_m)
+    return Points(centres, orientation_colors(directions), VOXEL_POINT_FRACTION * grid.voxel_m)
 
 
 def strands_state(positions: np.ndarray, seed: int = 0) -> HairState:

@@ -41,7 +41,7 @@ def test_config_validation():
 
 def test_viewer_sends_every_frame_with_every_layer(tmp_path: Path):
     source = open_source(write_episode(tmp_path / "episode", with_strands=True))
-    config = ViewerConfig(port=0, toggles=LayerToggles(voxels=True, motion=True), keepout=True)
+    config = ViewerConfig(port=0, toggles=LayerToggles(voxels=True, motion=True), keepout=True, cameras=True)
     viewer = Viewer(source, config).start()
     try:
         assert viewer.port > 0 and viewer.url().startswith("http://127.0.0.1:")

@@ -134,3 +134,20 @@ def test_segments_join_and_polyline():
     assert len(line) == 3 and (line.colors == [1, 2, 3]).all()
     with pytest.raises(ConfigError, match="colors"):
         Segments(np.zeros((2, 2, 3)), np.zeros((3, 2, 3)))
+
+
+def test_camera_frusta():
+    from hairbot.perception.cameras import Intrinsics, look_at
+    from hairbot.viewer.frusta import capture_frusta, frustum_segments
+
+    intrinsics = Intrinsics(width=40, height=20, fx=20.0, fy=20.0, cx=20.0, cy=10.0)
+    T = look_at(np.array([0.0, 0.3, 0.0]), np.zeros(3))  # in front of the face, looking back at the head
+    seg = frustum_segments(T, intrinsics, depth_m=0.1)
+    assert len(seg) == 11
+    np.testing.assert_allclose(seg.points[:4, 0], np.broadcast_to(T[:3, 3], (4, 3)), atol=1e-12)  # the apex
+    corners = seg.points[:4, 1]
+    assert np.allclose(corners[:, 1], 0.2, atol=1e-6)  # the image plane 0.1 m toward the head
+    assert np.ptp(corners[:, 0]) == pytest.approx(0.2, abs=1e-6)  # width: 40 px at f = 20 px, 0.1 m away
+    assert np.ptp(corners[:, 2]) == pytest.approx(0.1, abs=1e-6)
+    assert seg.points[8:, :, 2].max() > corners[:, 2].max()  # the "up" triangle sits above the image (+z)
+    assert len(capture_frusta()) % 11 == 0 and len(capture_frusta()) > 0

@@ -25,7 +25,7 @@ def small_state() -> HairState:
 
 def test_voxel_points_at_occupied_centres_coloured_by_orientation():
     points = voxel_points(small_state())
-    assert len(points) == 2 and points.size_m == GRID.voxel_m
+    assert len(points) == 2 and 0 < points.size_m <= GRID.voxel_m
     np.testing.assert_allclose(points.points[0], [-0.08 + 0.025, -0.08 + 0.035, -0.08 + 0.045], atol=1e-6)
     np.testing.assert_array_equal(points.colors[1], orientation_colors(np.array([0.0, 0.6, 0.8])))
 
