@@ -227,3 +227,33 @@ def test_xarm_never_bursts_to_catch_up_after_a_stall(checked):
     np.testing.assert_allclose(gaps[50:57], 0.5 * dt, atol=1e-12)  # 35 ms made up 5 ms per sample
     assert gaps[57] == pytest.approx(dt)
     np.testing.assert_allclose(times[-100:] - times[0], checked.t[-100:], atol=1e-9)  # back on schedule
+
+
+def test_xarm_rechecks_the_head_before_each_stroke_and_refuses_or_replans(checked):
+    from hairbot.head import default_head
+    from hairbot.robot.head_pose import HeadMonitor
+    from hairbot.robot.model import default_robot
+
+    planned = default_robot().T_base_head
+    measured = [planned, planned.copy()]
+    measured[1][:3, 3] += [0.0, 0.0, -0.012]  # between the strokes the person slumped 12 mm
+    monitor = HeadMonitor(lambda: measured.pop(0), planned, default_head(), max_shift_m=0.005)
+    ex, fake, _ = make_executor(checked)
+    ex.head_monitor = monitor
+    assert ex.execute(checked).completed  # first stroke: the head is where it was planned
+    fake.calls.clear()
+    result = ex.execute(checked)  # second stroke: it moved
+    assert not result.completed and result.samples_sent == 0
+    assert "head moved: 12.0 mm" in result.aborted_reason and "re-plan" in result.aborted_reason
+    assert fake.calls == []  # refused before connecting: nothing reached the arm
+
+    replanned = []
+    ex, fake, _ = make_executor(checked)
+    moved = planned.copy()
+    moved[:3, 3] += [0.0, 0.0, -0.012]  # away from the tool: the old plan stays outside the head
+    ex.head_monitor = HeadMonitor(lambda: moved, planned, default_head(), max_shift_m=0.005)
+    ex.replan = lambda old, motion: replanned.append(motion) or old  # the planner's hook (here: the same plan)
+    result = ex.execute(checked)
+    assert result.completed and len(replanned) == 1 and replanned[0].shift_m == pytest.approx(0.012)
+    assert any(line.startswith("re-planned: head moved") for line in result.log)
+    np.testing.assert_allclose(ex.T_base_head, moved)  # the watchdog checks against the new head pose
