@@ -32,10 +32,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("depth", "displacement"),
         help="initial hair colouring (switchable in the page)",
     )
+    p.add_argument(
+        "--frame",
+        type=int,
+        default=0,
+        help="frame to open at (a dataset's transition i, the `hairbot data show --index`, is frames 2i and 2i+1)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import importlib.util
     import signal
     import threading
 
@@ -43,12 +50,17 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port: expected 0..65535, got {args.port}")
+    if importlib.util.find_spec("viser") is None:
+        raise ConfigError('hairbot view needs viser, a hairbot dependency: pip install -e ".[test]"')
     from hairbot.viewer.app import ViewerConfig, check_port_free, serve
     from hairbot.viewer.source import open_source
 
-    config = ViewerConfig(host=args.host, port=args.port, color_by=args.color_by).validate()
+    config = ViewerConfig(host=args.host, port=args.port, color_by=args.color_by, start_frame=args.frame)
+    config.validate()
     check_port_free(args.host, args.port)
     source = open_source(args.path)
+    if not 0 <= args.frame < len(source):
+        raise ConfigError(f"--frame: expected 0 <= frame < {len(source)} ({source.kind} {args.path}), got {args.frame}")
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     serve(source, config, stop)

@@ -16,6 +16,7 @@ _WHERE = {
     "Frame": ".source",
     "Source": ".source",
     "open_source": ".source",
+    "save_episode_strands": ".episode_source",
     "LayerToggles": ".layers",
     "LayerBuilder": ".layers",
     "Segments": ".payloads",

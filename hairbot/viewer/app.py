@@ -53,6 +53,8 @@ class ViewerConfig:
     """Initial camera position in the head frame, m (front right, above: the demo stroke's side)."""
     fps: float = 2.0
     """Playback speed, frames/s."""
+    start_frame: int = 0
+    """Frame shown first (clipped to the source's frames)."""
     toggles: LayerToggles = field(default_factory=LayerToggles)
     """Layers on at the start."""
     keepout: bool = False
@@ -65,6 +67,7 @@ class ViewerConfig:
         require(self, self.color_by in COLOR_MODES, "color_by", f"one of {list(COLOR_MODES)}")
         require(self, self.hair_width_px > 0, "hair_width_px", "> 0 px")
         require(self, self.fps > 0, "fps", "> 0 frames/s")
+        require(self, self.start_frame >= 0, "start_frame", ">= 0")
         return self
 
 
@@ -127,7 +130,9 @@ class Viewer:
         self.server.gui.configure_theme(control_width="large")
         self._add_scene()
         self._add_gui()
-        self.show(0)
+        first = self.playback.seek(self.config.start_frame)
+        self._gui["frame"].value = first
+        self.show(first)
         return self
 
     @property

@@ -4,8 +4,9 @@ next state; the relative error per step is the source's curve.
 
 episode.json holds the strokes, errors and settings but no hair. The hair comes from EPISODE_STRANDS
 (strands.npz in the folder: goal [S, N, 3], initial [S, N, 3], steps [T, S, N, 3], optionally predicted
-[T, S, N, 3], m, head frame) when it is there; without it every frame shows the hairstyle's procedural
-(neat, unsettled) shape grown from the episode's settings, and says so.
+[T, S, N, 3], m, head frame; `save_episode_strands` writes it from an `EpisodeResult`) when it is there;
+without it every frame shows the hairstyle's procedural (neat, unsettled) shape grown from the episode's
+settings, and says so.
 """
 
 from __future__ import annotations
@@ -21,6 +22,26 @@ from hairbot.viewer.source import Frame, FrameList, read_json
 
 EPISODE_STRANDS = "strands.npz"
 """Optional hair of an episode folder (module docstring)."""
+
+
+def save_episode_strands(result, folder: str | Path) -> Path:
+    """Write EPISODE_STRANDS for an episode result (`hairbot.planning.EpisodeResult`: goal_strands,
+    initial_strands, steps[k].strands and steps[k].plan.predicted_strands) into `folder`; predicted is left out
+    when the planner's model predicts no strands. -> the file's path."""
+    path = Path(folder) / EPISODE_STRANDS
+    steps = [np.asarray(s.strands, np.float32) for s in result.steps]
+    goal = np.asarray(result.goal_strands, np.float32)
+    data = {
+        "goal": goal,
+        "initial": np.asarray(result.initial_strands, np.float32),
+        "steps": np.stack(steps) if steps else np.zeros((0, *goal.shape), np.float32),
+    }
+    predicted = [getattr(s.plan, "predicted_strands", None) for s in result.steps]
+    if steps and all(p is not None for p in predicted):
+        data["predicted"] = np.stack([np.asarray(p, np.float32) for p in predicted])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **data)
+    return path
 
 
 def _strokes(docs: object, where: str) -> list:

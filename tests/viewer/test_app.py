@@ -94,3 +94,9 @@ def test_help_does_not_import_viser():
     code = "import sys; from hairbot.cli import build_parser; build_parser(); print('viser' in sys.modules)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.stdout.strip() == "False", done.stderr
+
+
+def test_cli_frame_out_of_range(tmp_path: Path, capsys):
+    run = write_sim_run(tmp_path / "sim")
+    assert main(["view", str(run), "--port", "0", "--frame", "5"]) == 2
+    assert "--frame: expected 0 <= frame < 2" in capsys.readouterr().err

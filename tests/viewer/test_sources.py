@@ -176,3 +176,23 @@ def test_dataset_folder_that_is_not_a_dataset(tmp_path: Path):
     (tmp_path / "dataset.json").write_text("{}")
     with pytest.raises(ViewerError, match=str(tmp_path)):
         open_source(tmp_path)
+
+
+def test_save_episode_strands_round_trips_through_the_viewer(tmp_path: Path):
+    from types import SimpleNamespace
+
+    from hairbot.viewer.episode_source import save_episode_strands
+
+    goal = hair()
+    steps = [
+        SimpleNamespace(strands=goal + 0.002 * (k + 1), plan=SimpleNamespace(predicted_strands=goal + 0.001))
+        for k in range(2)
+    ]
+    result = SimpleNamespace(goal_strands=goal, initial_strands=goal + 0.01, steps=steps)
+    folder = write_episode(tmp_path / "episode", steps=2)
+    save_episode_strands(result, folder)
+    source = open_source(folder)
+    np.testing.assert_allclose(source.frame(1).strands, goal + 0.01, atol=1e-6)
+    np.testing.assert_allclose(source.frame(3).strands, goal + 0.004, atol=1e-6)
+    np.testing.assert_allclose(source.frame(3).beside, goal + 0.001, atol=1e-6)
+    assert "absent" not in source.frame(3).text
