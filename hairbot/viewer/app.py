@@ -131,8 +131,8 @@ class Viewer:
         self._add_scene()
         self._add_gui()
         first = self.playback.seek(self.config.start_frame)
-        self._gui["frame"].value = first
         self.show(first)
+        self._gui["frame"].value = first
         return self
 
     @property
@@ -157,8 +157,8 @@ class Viewer:
             now = time.monotonic()
             with self._lock:
                 if self.playback.advance(now - last):
-                    self._gui["frame"].value = self.playback.index
                     self.show(self.playback.index)
+                    self._gui["frame"].value = self.playback.index  # after show: the slider's callback skips it
                 if not self.playback.playing and self._gui.get("play") is not None and self._gui["play"].value:
                     self._gui["play"].value = False
             last = now
@@ -255,7 +255,7 @@ class Viewer:
         @frame.on_update
         def _(_) -> None:
             with self._lock:
-                if int(frame.value) != self.playback.index or self._gui.get("shown") != int(frame.value):
+                if self._gui.get("shown") != int(frame.value):
                     self.playback.seek(int(frame.value))
                     self.show(self.playback.index)
 
