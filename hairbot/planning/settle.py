@@ -45,7 +45,7 @@ def settle_strands(
     for k in range(1, steps + 1):
         solver.step()
         if k >= at_least and k % check == 0:
-            if float(np.linalg.norm(solver.v.numpy(), axis=-1).max()) < max_speed_m_s:
+            if float(solver.particle_speeds().max()) < max_speed_m_s:
                 break
     solver.check_finite()
     return solver.positions("head")[0].astype(np.float32)

@@ -50,6 +50,12 @@ class SimConfig:
     paper's; each substep ends with the follow-the-leader sweep). Above 0 the sweep is off, and the iterations
     alone do not hold the lengths where bending and twist constraints pull against them (strands stretch
     once the comb meets the hair)."""
+    ftl_velocity_correction: float = 1.0
+    """Scale s of the dynamic follow-the-leader velocity correction (Mueller et al. 2012, "Fast Simulation of
+    Inextensible Hair and Fur"): with the sweep on, vertex i's velocity gains -s d_{i+1} / substep_dt, d_{i+1}
+    the sweep's shift of the next vertex, m. The sweep moves only the child of each segment; without the
+    correction (0) those one-sided shifts become velocity, and strands draped on the head never come to rest
+    under gravity (tips keep swinging at ~0.1 m/s). In [0, 1]."""
     bending_compliance: float = 1e-5
     """XPBD compliance (inverse stiffness, rad/(N m)) of the consecutive-triplet angle constraints."""
     twist_compliance: float = 1e-5
@@ -135,6 +141,7 @@ class SimConfig:
         for f in ("stretch_compliance", "bending_compliance", "twist_compliance"):
             need(getattr(self, f) >= 0, f, ">= 0")
         need(0.0 < self.relaxation <= 2.0, "relaxation", "in (0, 2]")
+        need(0.0 <= self.ftl_velocity_correction <= 1.0, "ftl_velocity_correction", "in [0, 1]")
         need(self.twist_gap >= 2, "twist_gap", ">= 2")
         need(self.rest_speed >= 0, "rest_speed", ">= 0")
         need(self.max_speed == 0 or self.max_speed > self.rest_speed, "max_speed", "0 or above rest_speed")

@@ -27,6 +27,7 @@ def strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     params.radius = cfg.particle_radius
     params.dt = h
     params.inextensible = int(cfg.stretch_compliance == 0.0)
+    params.ftl_correction = cfg.ftl_velocity_correction if params.inextensible else 0.0
     params.slip_stretch = cfg.tool_slip_stretch
     params.mass_scale = cfg.force_linear_density / cfg.linear_density
     params.rest_speed = cfg.rest_speed

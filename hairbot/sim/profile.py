@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 
-import numpy as np
 import warp as wp
 
 from hairbot.sim import contacts
@@ -65,6 +64,6 @@ def query_fraction(solver: HairSolver) -> float:
 def moving_fraction(solver: HairSolver) -> float:
     """Share of the particles of the running (not paused) worlds that moved in the last substep: those query
     the contact grid, and their strands are solved."""
-    speed = np.linalg.norm(solver.v.numpy(), axis=1).reshape(solver.num_worlds, -1)
+    speed = solver.particle_speeds()
     running = speed[~solver.paused_worlds()]
     return float((running * solver.config.substep_dt > contacts.MOVING_M).mean()) if running.size else 0.0

@@ -75,7 +75,7 @@ def run_stroke(
                 report.max_head_penetration_m, checks.head_penetration(solver.head, x, pinned)
             )
             report.max_root_drift_m = max(report.max_root_drift_m, checks.root_drift(x, rest, pinned))
-            report.max_speed_m_s = max(report.max_speed_m_s, float(np.linalg.norm(solver.v.numpy(), axis=1).max()))
+            report.max_speed_m_s = max(report.max_speed_m_s, float(solver.particle_speeds().max()))
             if active:
                 report.max_tool_penetration_m = max(
                     report.max_tool_penetration_m,

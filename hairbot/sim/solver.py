@@ -147,6 +147,7 @@ class HairSolver:
         self._tool_active_host = np.zeros(W, dtype=np.int32)  # mirror: no device read-back per step
         self.tool_impulse = wp.zeros(W, dtype=wp.vec3, device=dev)
         self.speed_capped = wp.zeros(W * S * N, dtype=int, device=dev)  # [P] 1: slowed by max_speed
+        self.ftl_shift = wp.zeros(P, dtype=wp.vec3, device=dev)  # [P] m: each vertex's shift in this substep's sweep
         self.diverged = wp.zeros(W, dtype=int, device=dev)
         self.gravity = vec3(np.einsum("wji,j->wi", self._R_ws, np.asarray(cfg.gravity, float)))
         self._solver_from_world = wp.array(
@@ -325,6 +326,14 @@ class HairSolver:
         cfg = self.config
         f_solver = -self.tool_impulse.numpy().astype(np.float64) / (cfg.substep_dt * cfg.dt)
         return np.einsum("wij,wj->wi", self._R_ws, f_solver)
+
+    def particle_speeds(self) -> np.ndarray:
+        """[B, S * N] m/s: how fast each particle moved over the last substep (its displacement / substep_dt,
+        solver frame). Not the stored velocities `v`: with the follow-the-leader correction
+        (`SimConfig.ftl_velocity_correction`) those carry a part along the strand that the sweep takes back every
+        substep, so hair at rest on the head keeps a non-zero `v`."""
+        moved = self.x.numpy() - self.x_start.numpy()
+        return (np.linalg.norm(moved, axis=1) / self.config.substep_dt).reshape(self.num_worlds, -1)
 
     def speed_capped_count(self) -> np.ndarray:
         """[B] int: particles of each world that `SimConfig.max_speed` slowed at least once since the solver was

@@ -69,7 +69,8 @@ def helix(n: int, turns: float, radius: float, pitch: float) -> np.ndarray:
 
 def test_twist_constraints_preserve_curl_better_than_bending_alone():
     # Consecutive-triplet angles alone do not hold torsion: under gravity a curl unrolls while every local
-    # angle is kept. The skip-connected (i-k, i, i+k) constraints hold the helix.
+    # angle is kept. The skip-connected (i-k, i, i+k) constraints hold the helix; it still lengthens under the
+    # weight of its lower coils, which the follow-the-leader correction carries up the strand.
     rest = helix(60, turns=4, radius=0.012, pitch=0.03)[0]
     span = lambda x: float(np.linalg.norm(x[-1] - x[0]))  # noqa: E731
     result = {}
@@ -78,10 +79,11 @@ def test_twist_constraints_preserve_curl_better_than_bending_alone():
         solver = HairSolver(rest[None], cfg, twist_gap=5, device="cpu")
         x = settle(solver, 150)[0]
         result[label] = (np.sqrt(((x - rest) ** 2).sum(1).mean()), span(x) / span(rest))
+        assert solver.particle_speeds().max() < 0.05, f"{label}: the helix should have come to rest"
     (rms_bend, span_bend), (rms_twist, span_twist) = result["bending only"], result["bending + twist"]
     assert span_bend > 2.0, f"without twist the curl should unroll, span ratio {span_bend:.2f}"
-    assert abs(span_twist - 1.0) < 0.25, f"with twist the curl keeps its extent, span ratio {span_twist:.2f}"
-    assert rms_twist < 0.3 * rms_bend, result
+    assert span_twist < 0.75 * span_bend, f"with twist the curl keeps more of its extent, {result}"
+    assert rms_twist < 0.6 * rms_bend, result
 
 
 def tip_velocity_after_a_flick(max_speed: float) -> np.ndarray:
@@ -93,8 +95,9 @@ def tip_velocity_after_a_flick(max_speed: float) -> np.ndarray:
     solver.set_state(dataclasses.replace(solver.get_state(), velocities=velocities))
     solver.step()
     v = solver.get_state().velocities[0, 0]
-    assert np.linalg.norm(v, axis=-1).max() == pytest.approx(np.linalg.norm(v[-1]), rel=1e-3), "the tip is fastest"
-    return v[-1]
+    moved = solver.particle_speeds()[0]
+    assert moved.max() == pytest.approx(moved[-1], rel=1e-3), "the tip moved fastest"
+    return v[-1]  # the tip's: no follow-the-leader correction (it has no child)
 
 
 def test_a_strand_flicked_faster_than_max_speed_is_slowed_to_it_and_keeps_turning():

@@ -60,12 +60,13 @@ def test_stroke_on_one_side_leaves_strands_rooted_on_the_other_side_in_place(hai
 def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
     # The comb's tip presses a strand's first free vertices against the scalp, where the clamped root and the
     # stiff bending and twist constraints leave them no room: without the root hair slipping under the comb
-    # (and without a speed bound) the solve jumps whole strands, and one of these 300 leaves at 96 m/s and
-    # circles the head, knocking others.
+    # (and without a speed bound) the plain follow-the-leader sweep jumps whole strands, and one of these 300
+    # leaves at 96 m/s and circles the head, knocking others. Its velocity correction alone already keeps them.
     hair = demo_hair("paper", None, 300, 100)
     result = {}
     for label, changes in (
-        ("neither", {"roots_slip_under_comb": False, "max_speed": 0.0}),
+        ("neither", {"roots_slip_under_comb": False, "max_speed": 0.0, "ftl_velocity_correction": 0.0}),
+        ("neither, corrected sweep", {"roots_slip_under_comb": False, "max_speed": 0.0}),
         ("roots slip, no bound", {"max_speed": 0.0}),
         ("default", {}),
     ):
@@ -78,6 +79,7 @@ def test_paper_preset_stroke_flings_no_strand_and_keeps_far_hair_in_place():
         result[label] = (report.max_speed_m_s, moved.max(), int((moved[far] > 0.005).sum()), report.max_stretch)
     assert far.sum() > 200
     assert result["neither"][0] > 10.0 and result["neither"][1] > 0.2, result  # the failure
+    assert result["neither, corrected sweep"][0] < 1.0 and result["neither, corrected sweep"][1] < 0.1, result
     assert result["roots slip, no bound"][0] < 1.0, result  # the cause removed, not only bounded
     speed, flung, far_moved, stretch = result["default"]
     assert speed <= 1.0 + 1e-5, result

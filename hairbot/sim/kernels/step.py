@@ -154,16 +154,18 @@ def update_velocity(
     max_speed: float,
     pose: wp.transform,
     pose_prev: wp.transform,
+    correction: wp.vec3,
 ):
-    """v = dx / dt, then Coulomb friction at contacts: the tangential velocity relative to the collider
-    loses at most mu times the normal velocity change the contact caused; no bounce (restitution 0).
+    """v = dx / dt plus `correction` (m/s: the follow-the-leader sweep's, `ftl_velocity`), then Coulomb
+    friction at contacts: the tangential velocity relative to the collider loses at most mu times the normal
+    velocity change the contact caused; no bounce (restitution 0).
     Slower than rest_speed (only passed > 0 for strands without gravity), the particle stops; faster than
     max_speed relative to the head (> 0), it is slowed to that speed and flagged in `speed_capped[p]`.
 
     The comb's load: for particles last touching it, the mass times the net correction along the contact
     normal (final position minus the unconstrained prediction, still in v), summed per world.
     Vertex i of the strand (x, x_start, inv_mass) is particle p of v and the contact record."""
-    vel = (x[i] - x_start[i]) / dt
+    vel = (x[i] - x_start[i]) / dt + correction
     depth = rec.depth[p]
     if depth > 0.0:
         n = rec.normal[p]

@@ -75,6 +75,7 @@ class StrandSolveParams:
     radius: float  # particle radius, m
     dt: float  # substep, s
     inextensible: int  # run the follow-the-leader sweep (zero stretch compliance)
+    ftl_correction: float  # the sweep's velocity correction scale s (`SimConfig.ftl_velocity_correction`; 0: none)
     slip_stretch: float  # relative length error past which a strand slips past the comb
     mass_scale: float  # particle mass per unit inverse mass, for the comb's load
     rest_speed: float  # m/s; strands without gravity: slower particles stop
@@ -104,6 +105,7 @@ def follow_the_leader(
     tip1: wp.vec3,
     axis1: wp.vec3,
     rec: ContactRecord,
+    shift: wp.array(dtype=wp.vec3),
     radius: float,
     inv_dt: float,
     slip_stretch: float,
@@ -118,6 +120,8 @@ def follow_the_leader(
     Where the contacts and the strand cannot all be met (a strand hooked by the comb and held by its root,
     or pinched between comb and scalp) the head comes first, then the strand's length, then the comb: past
     a relative length error of `slip_stretch` the strand slips past the comb (its compliant tip, in reality).
+    Each vertex's shift by the sweep goes to `shift` (global, particle p; zero for pinned vertices), for the
+    velocity correction (`ftl_velocity`).
     """
     # The chain is carried in registers (prev, cur): each vertex is read and written once.
     prev = x[0]
@@ -125,8 +129,10 @@ def follow_the_leader(
         p = base + i
         cur = x[i]
         if inv_mass[i] == 0.0:
+            shift[p] = wp.vec3(0.0, 0.0, 0.0)
             prev = cur
             continue
+        before = cur
         rest = rest_length[i - 1]
         cur = at_length(prev, cur, rest)
         xs = x_start[i]
@@ -154,8 +160,20 @@ def follow_the_leader(
             cur = cur + hn * hd
             if k < HEAD_ROUNDS - 1:
                 cur = at_length(prev, cur, rest)
+        shift[p] = cur - before
         x[i] = cur
         prev = cur
+
+
+@wp.func
+def ftl_velocity(
+    shift: wp.array(dtype=wp.vec3), scale: float, inv_mass: float, p: int, i: int, num_vertices: int, inv_dt: float
+) -> wp.vec3:
+    """The dynamic follow-the-leader velocity correction of vertex i (particle p), m/s: -scale x the sweep's
+    shift of vertex i + 1 / dt (Mueller et al. 2012); zero for the tip, pinned vertices or scale 0."""
+    if scale == 0.0 or inv_mass == 0.0 or i >= num_vertices - 1:
+        return wp.vec3(0.0, 0.0, 0.0)
+    return shift[p + 1] * (-scale * inv_dt)
 
 
 @functools.cache
@@ -202,6 +220,7 @@ def solve_strands(
         tool_active: wp.array(dtype=int),
         poses: SubstepPoses,
         rec: ContactRecord,
+        ftl_shift: wp.array(dtype=wp.vec3),
         tool_impulse: wp.array(dtype=wp.vec3),
         speed_capped: wp.array(dtype=int),
         params: StrandSolveParams,
@@ -353,13 +372,14 @@ def solve_strands(
                     tip1,
                     axis1,
                     rec,
+                    ftl_shift,
                     params.radius,
                     inv_dt,
                     params.slip_stretch,
                     base,
                     N,
                 )
-            strand_barrier()
+            strand_barrier()  # the sweep's shifts (global) before any lane's velocity update reads them
         rest_speed = strand_rest_speed(params, gravity_on[g])
         for i in range(lane, N, lanes):
             update_velocity(
@@ -379,6 +399,7 @@ def solve_strands(
                 params.max_speed,
                 pose,
                 pose_prev,
+                ftl_velocity(ftl_shift, params.ftl_correction, inv_mass_s[i], base + i, i, N, inv_dt),
             )
             if not (v[base + i] == wp.vec3(0.0, 0.0, 0.0)):
                 resting[g] = 0
@@ -406,6 +427,7 @@ def sweep_strands(
     tool_active: wp.array(dtype=int),
     poses: SubstepPoses,
     rec: ContactRecord,
+    ftl_shift: wp.array(dtype=wp.vec3),
     params: StrandSolveParams,
     paused: wp.array(dtype=int),
     awake: wp.array(dtype=int),
@@ -433,6 +455,7 @@ def sweep_strands(
         poses.tip1[w],
         poses.axis1[w],
         rec,
+        ftl_shift,
         params.radius,
         1.0 / params.dt,
         params.slip_stretch,
@@ -448,6 +471,7 @@ def finish_strands(
     v: wp.array(dtype=wp.vec3),
     inv_mass: wp.array(dtype=float),
     rec: ContactRecord,
+    ftl_shift: wp.array(dtype=wp.vec3),
     tool_impulse: wp.array(dtype=wp.vec3),
     speed_capped: wp.array(dtype=int),
     gravity_on: wp.array(dtype=int),
@@ -483,6 +507,9 @@ def finish_strands(
         params.max_speed,
         poses.head[w],
         poses.head_prev[w],
+        ftl_velocity(
+            ftl_shift, params.ftl_correction, inv_mass[p], p, p - g * num_vertices, num_vertices, 1.0 / params.dt
+        ),
     )
     if not (v[p] == wp.vec3(0.0, 0.0, 0.0)):
         resting[g] = 0
