@@ -29,6 +29,8 @@ from hairbot.viewer.source import Source
 from hairbot.viewer.timeline import Playback
 from hairbot.viewer.tool import tip_path
 
+MIN_FPS, MAX_FPS = 0.5, 30.0
+"""Range of the playback speed, frames/s."""
 TRACK_START = (120, 60, 220)
 """World tool path of an arm track, at its start (violet)."""
 TRACK_END = (40, 200, 255)
@@ -66,7 +68,7 @@ class ViewerConfig:
         require(self, 0 <= self.port <= 65535, "port", "0..65535 (0: any free port)")
         require(self, self.color_by in COLOR_MODES, "color_by", f"one of {list(COLOR_MODES)}")
         require(self, self.hair_width_px > 0, "hair_width_px", "> 0 px")
-        require(self, self.fps > 0, "fps", "> 0 frames/s")
+        require(self, MIN_FPS <= self.fps <= MAX_FPS, "fps", f"{MIN_FPS}..{MAX_FPS} frames/s")
         require(self, self.start_frame >= 0, "start_frame", ">= 0")
         return self
 
@@ -247,7 +249,7 @@ class Viewer:
         with gui.add_folder("Timeline"):
             frame = gui.add_slider("frame", 0, max(count - 1, 1), 1, 0, disabled=count == 1)
             play = gui.add_checkbox("play", False, disabled=count == 1)
-            fps = gui.add_slider("frames/s", 0.5, 10.0, 0.5, self.config.fps)
+            fps = gui.add_slider("frames/s", MIN_FPS, MAX_FPS, 0.5, self.config.fps)
             self._gui.update(frame=frame, play=play, label=gui.add_markdown(""), text=gui.add_markdown(""))
             if self.source.curve is not None:
                 self._add_curve(*self.source.curve)

@@ -100,3 +100,25 @@ def test_cli_frame_out_of_range(tmp_path: Path, capsys):
     run = write_sim_run(tmp_path / "sim")
     assert main(["view", str(run), "--port", "0", "--frame", "5"]) == 2
     assert "--frame: expected 0 <= frame < 2" in capsys.readouterr().err
+
+
+def test_playback_moves_the_slider_and_the_frame(tmp_path: Path):
+    import threading
+    import time
+
+    source = open_source(write_episode(tmp_path / "episode", steps=2))
+    viewer = Viewer(source, ViewerConfig(port=0, fps=20.0)).start()
+    stop = threading.Event()
+    thread = threading.Thread(target=viewer.serve, args=(stop, 0.01))
+    try:
+        viewer._gui["play"].value = True
+        viewer.playback.playing = True  # the checkbox's callback does this for a browser's click
+        thread.start()
+        deadline = time.monotonic() + 5.0
+        while viewer._gui["shown"] == 0 and time.monotonic() < deadline:
+            stop.wait(0.02)
+        assert viewer._gui["shown"] != 0 and viewer._gui["frame"].value == viewer._gui["shown"]
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        viewer.close()
