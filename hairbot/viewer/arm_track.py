@@ -12,6 +12,7 @@ skipped. A log with no samples yet is a single frame of the home pose that says 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -99,8 +100,26 @@ def open_execution_log(path: Path) -> FrameList:
     )
 
 
+def _plan_stroke(where: object, plan: Path):
+    """The plan's stroke (its `stroke` names the stroke file, relative to the working folder or the plan's),
+    or None where that file is gone."""
+    from hairbot.errors import HairbotError
+    from hairbot.stroke import Stroke
+
+    if not isinstance(where, str):
+        return None
+    for candidate in (Path(where), plan.parent / where):
+        if candidate.is_file():
+            try:
+                return Stroke.load(candidate)
+            except HairbotError:
+                return None
+    return None
+
+
 def open_arm_plan(path: Path) -> FrameList:
-    """The frames of a `hairbot execute --json` plan (t, q; the checks listed on the first frame)."""
+    """The frames of a `hairbot execute --json` plan (t, q; the checks listed on the first frame; its stroke's
+    tip path where the stroke file is still there)."""
     path = Path(path)
     doc = read_json(path)
     t, q = _track(doc.get("t", []), doc.get("q", []), str(path))
@@ -108,6 +127,9 @@ def open_arm_plan(path: Path) -> FrameList:
     failed = [c.get("rule", "?") for c in checks if isinstance(c, dict) and c.get("passed") is False]
     verdict = "passed" if doc.get("passed") else f"failed: {', '.join(failed) or '?'}"
     frames = _frames(t, q, "planned", [(0.0, f"checks {verdict}")])
+    stroke = _plan_stroke(doc.get("stroke"), path)
+    if stroke is not None:
+        frames = [replace(f, stroke=stroke) for f in frames]
     return FrameList(
         kind="arm plan",
         path=path,

@@ -119,9 +119,11 @@ def test_arm_plan_is_thinned_to_the_frame_limit(tmp_path: Path):
     t = np.linspace(0, 5, 1001)
     q = np.zeros((1001, 6))
     q[:, 0] = np.linspace(0, 0.5, 1001)
-    plan.write_text(json.dumps({"t": t.tolist(), "q": q.tolist(), "passed": True}))
+    stroke().save(tmp_path / "stroke.json")
+    plan.write_text(json.dumps({"t": t.tolist(), "q": q.tolist(), "passed": True, "stroke": "stroke.json"}))
     source = open_source(plan)
     assert len(source) <= MAX_TRACK_FRAMES + 1 and source.arm_track.shape == (1001, 6)
+    assert source.frame(0).stroke is not None  # found beside the plan
     np.testing.assert_allclose(source.frame(len(source) - 1).arm_q, q[-1])
     assert "checks passed" in source.title
 
