@@ -21,6 +21,10 @@ from tests.viewer.helpers import write_sim_run
 CHROMIUM = find_chromium()
 MIN_HAIR_PIXELS = 2500
 """Pixels in the hair's colour range the screenshot must hold (the 60 test strands cover about 10,000)."""
+PANEL_TIMEOUT_S = 60.0
+"""Longest wait for the viewer's panel to arrive over the websocket (the first load compiles shaders)."""
+DRAW_TIMEOUT_S = 60.0
+"""Longest wait, after that, for the hair to be drawn (SwiftShader on a loaded machine is slow)."""
 HIDE_NOTIFICATIONS = (
     "document.head.insertAdjacentHTML('beforeend', "
     "'<style>.mantine-Notifications-root { display: none !important; }</style>')"
@@ -66,13 +70,13 @@ def test_view_sim_run_in_headless_chromium(tmp_path: Path):
         wait_for_page(url, server)
         with HeadlessChromium(CHROMIUM, window=(800, 600)) as browser:
             browser.open(url)
-            deadline, text = time.monotonic() + 40.0, ""
+            deadline, text = time.monotonic() + PANEL_TIMEOUT_S, ""
             while "Layers" not in text and time.monotonic() < deadline:  # the GUI has arrived over the websocket
                 time.sleep(0.5)
                 text = browser.evaluate("document.body.innerText") or ""
             assert "Layers" in text and "initial" in text, f"the viewer's panel did not load: {text[:300]!r}"
             browser.evaluate(HIDE_NOTIFICATIONS)
-            hair = 0
+            hair, deadline = 0, time.monotonic() + DRAW_TIMEOUT_S
             while time.monotonic() < deadline:  # software WebGL takes a few frames to draw everything
                 image = browser.screenshot()
                 hair = int(is_hair_color(image).sum())
