@@ -34,9 +34,11 @@ def strand_segments(
     *,
     depth_range_m: tuple[float, float] = DEPTH_RANGE_M,
     displacement_range_m: tuple[float, float] = DISPLACEMENT_RANGE_M,
+    max_segments: int | None = None,
 ) -> Segments:
     """Strands [S, N, 3] m -> Segments [S * (N - 1)] in the strands' frame. color_by "displacement" needs
-    `reference` [S, N, 3] (the same strands elsewhere); without one every vertex counts as still."""
+    `reference` [S, N, 3] (the same strands elsewhere); without one every vertex counts as still.
+    max_segments: send every k-th strand (the smallest k) so that at most this many segments go."""
     if color_by not in COLOR_MODES:
         raise ConfigError(f"color_by: expected one of {list(COLOR_MODES)}, received {color_by!r}")
     positions = check_strands(positions)
@@ -47,6 +49,9 @@ def strand_segments(
         if ref.shape != positions.shape:
             raise ConfigError(f"reference strands: expected shape {positions.shape}, received {ref.shape}")
         colors = displacement_colors(positions, ref, displacement_range_m)
+    if max_segments is not None and positions.shape[0] * (positions.shape[1] - 1) > max_segments:
+        stride = int(np.ceil(positions.shape[0] * (positions.shape[1] - 1) / max(int(max_segments), 1)))
+        positions, colors = positions[::stride], colors[::stride]
     points = np.stack([positions[:, :-1], positions[:, 1:]], axis=2)  # [S, N-1, 2, 3]
     colors = np.stack([colors[:, :-1], colors[:, 1:]], axis=2)
     return Segments(points.reshape(-1, 2, 3), colors.reshape(-1, 2, 3))

@@ -16,6 +16,9 @@ from hairbot.viewer.tool import MESS_COLOR, stroke_path, tool_at
 
 CACHED = 8
 """Voxel states and motion maps kept (each, by frame)."""
+MAX_HAIR_SEGMENTS = 120_000
+"""Most line segments sent per hair (every k-th strand beyond it): the paper's 2,000 x 100 strands would be
+198,000 segments, about 6 MB a frame, slow through an SSH forward."""
 
 
 @dataclass(kw_only=True)
@@ -37,10 +40,12 @@ class LayerToggles:
 
 
 class LayerBuilder:
-    """Builds `layers(frame_index, frame, toggles)`, caching the slow layers by frame index."""
+    """Builds `layers(frame_index, frame, toggles)`, caching the slow layers by frame index; each hair is
+    thinned to `max_hair_segments`."""
 
-    def __init__(self, cached: int = CACHED):
+    def __init__(self, cached: int = CACHED, max_hair_segments: int = MAX_HAIR_SEGMENTS):
         self.cached = cached
+        self.max_hair_segments = max_hair_segments
         self._voxels: OrderedDict[int, Points] = OrderedDict()
         self._motion: OrderedDict[int, Points | None] = OrderedDict()
 
@@ -58,9 +63,11 @@ class LayerBuilder:
             ("hair", "beside", "voxels", "motion", "tool_path", "tool", "other_paths")
         )
         if toggles.hair and frame.strands is not None:
-            out["hair"] = strand_segments(frame.strands, toggles.color_by, frame.reference)
+            out["hair"] = strand_segments(
+                frame.strands, toggles.color_by, frame.reference, max_segments=self.max_hair_segments
+            )
         if toggles.beside and frame.beside is not None:
-            out["beside"] = strand_segments(frame.beside, "depth")
+            out["beside"] = strand_segments(frame.beside, "depth", max_segments=self.max_hair_segments)
         if toggles.voxels and (frame.state is not None or frame.strands is not None):
             out["voxels"] = self._remember(self._voxels, index, lambda: frame_voxels(frame))
         if toggles.motion and frame.stroke is not None:

@@ -151,3 +151,11 @@ def test_camera_frusta():
     assert np.ptp(corners[:, 2]) == pytest.approx(0.1, abs=1e-6)
     assert seg.points[8:, :, 2].max() > corners[:, 2].max()  # the "up" triangle sits above the image (+z)
     assert len(capture_frusta()) % 11 == 0 and len(capture_frusta()) > 0
+
+
+def test_strand_segments_thin_to_a_limit_by_whole_strands():
+    h = hair()  # 60 x 12: 660 segments
+    seg = strand_segments(h, "depth", max_segments=200)
+    assert len(seg) <= 200 and len(seg) % (h.shape[1] - 1) == 0
+    np.testing.assert_allclose(seg.points[0, 0], h[0, 0], atol=1e-7)
+    assert len(strand_segments(h, "depth", max_segments=10_000)) == 660
