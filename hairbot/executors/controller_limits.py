@@ -127,13 +127,10 @@ def apply_controller_limits(
     }
     for name, want in expected.items():
         got = read[name]
-        same = (
-            got == want
-            if isinstance(want, (bool, int)) and not isinstance(want, float)
-            else (
-                got is not None and abs(got - want) <= 1e-3 * max(1.0, abs(want))  # float32 on the wire
-            )
-        )
+        if isinstance(want, float):  # float32 on the wire
+            same = got is not None and abs(got - want) <= 1e-3 * max(1.0, abs(want))
+        else:
+            same = got == want
         if not same:
             raise LimitsNotVerified(f"controller limit {name}: set {want!r}, read back {got!r}")
     return read

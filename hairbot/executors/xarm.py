@@ -28,8 +28,9 @@ executor stops the arm, writes the log, and re-raises KeyboardInterrupt.
 On abort (a failed call, a controller error): set_state(4) (stop). If the stream had started and
 `retreat_on_abort` is set: clean_error, clean_warn, motion_enable, set_mode(0), set_state(0) and a slow
 controller-planned joint move (`set_servo_angle(..., wait=True)`) to the safe pose: the trajectory's first
-sample unless `safe_pose_rad` is given (the arm was there, at rest, before the stream began). If any recovery
-call fails, or the controller still reports an error, the arm stays stopped. An abort before the first sample
+sample unless `safe_pose_rad` is given (the arm was there, at rest, before the stream began); without
+`retreat_on_abort` the motors are turned off. If any recovery call fails, or the controller still reports an
+error, the arm is stopped again and its motors turned off. An abort before the first sample
 (a setup call failed, or the arm is not at the trajectory's start) only stops: the arm has not moved for us,
 so it is not moved now.
 
@@ -530,18 +531,22 @@ class XArmExecutor(Executor):
         self._try("motion_enable", enable=False)
 
     def _try(self, name: str, *args, **kwargs) -> None:
+        """Call an SDK method whatever happens (stopping): log its code, or what it raised."""
+        call = f"{name}({', '.join([*map(repr, args), *(f'{k}={v!r}' for k, v in kwargs.items())])})"
         try:
             code = getattr(self.sdk, name)(*args, **kwargs)
-            self.log.append(f"{name}({', '.join(map(repr, args))}{'enable=False' if kwargs else ''}) -> {code}")
+            self.log.append(f"{call} -> {code}")
             self._write("call", name=name, args=_jsonable(args, kwargs), code=code)
         except Exception as exc:
-            self.log.append(f"{name}{args} raised {exc!r}")
+            self.log.append(f"{call} raised {exc!r}")
             self._write("call", name=name, args=_jsonable(args, kwargs), code=None, raised=repr(exc))
 
     def _abort(self, reason: str, checked: CheckedTrajectory) -> bool | None:
-        """Stop; then, if configured, recover and move slowly to the safe pose. -> recovered (None: not tried)."""
+        """Stop; then, if configured, recover and move slowly to the safe pose, else turn the motors off.
+        -> recovered (None: not tried). A failed recovery stops the arm again and turns its motors off."""
         self._stop(reason)
         if not self.config.retreat_on_abort:
+            self._try("motion_enable", enable=False)
             return None
         pose = self.config.safe_pose_rad
         safe = np.asarray(pose if pose is not None else checked.trajectory.q[0])
@@ -558,6 +563,7 @@ class XArmExecutor(Executor):
         except Exception as exc:
             reason = exc.reason if isinstance(exc, _Abort) else repr(exc)
             self.log.append(f"recovery failed: {reason}; the arm stays stopped")
+            self._stop_and_disable("recovery failed")
             return False
         self.log.append("reached the safe pose")
         return True
