@@ -192,6 +192,7 @@ class Viewer:
         self._frusta = self._send("/head/cameras", self._camera_frusta(), width_px=1.5, visible=self.config.cameras)
         if self.source.arm_track is not None:
             tips = self.scene.tip_path_world(self.source.arm_track)
+            self.scene.set_arm(self.scene_home())  # back where the meshes were sent
             self._send("/track", tip_path(tips, TRACK_START, TRACK_END), width_px=3.0)
         camera = T[:3, :3] @ np.asarray(self.config.camera_head) + T[:3, 3]
         self.server.initial_camera.position = tuple(camera)

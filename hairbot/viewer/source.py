@@ -62,8 +62,7 @@ class Frame:
 
 class Source:
     """A sequence of frames of one kind. Subclasses set `kind`, `path`, `title` and implement `__len__` and
-    `frame`; `curve` (step labels and values, e.g. an episode's relative error) and `arm_track` (joint angles
-    [T, 6] rad, drawn as the tool tip's world path) are optional."""
+    `frame`; the attributes below them are optional (None: nothing to draw)."""
 
     kind: str = "?"
     path: Path
@@ -81,9 +80,11 @@ class Source:
     """`hairbot.perception.cameras.Intrinsics` of those views; None: the D405's."""
 
     def __len__(self) -> int:
+        """Number of frames (at least 1)."""
         raise NotImplementedError
 
     def frame(self, index: int) -> Frame:
+        """Frame `index`, 0 <= index < len(self)."""
         raise NotImplementedError
 
     def check_index(self, index: int) -> int:
@@ -104,6 +105,8 @@ class FrameList(Source):
     curve: tuple[str, np.ndarray] | None = None
     arm_track: np.ndarray | None = None
     scene_path: Path | None = None
+    camera_poses: np.ndarray | None = None
+    camera_intrinsics: object | None = None
 
     def __len__(self) -> int:
         return len(self.frames)
