@@ -9,7 +9,8 @@ Every line has `t` (seconds since the log was opened, on the executor's clock) a
                  rows: rule, passed, value, limit, unit, bound, sample, detail), passed
     call         an SDK call other than the stream: name, args, code (its return code; null if it raised)
     command      a streamed joint target: k (sample index), q [6] rad
-    state        a report packet as received: q [6] rad, error, warn, state
+    state        what the arm said: q [6] rad, error, warn, state; source "report" (a report packet) or
+                 "poll" (the executor's own get_servo_angle read)
     check        a check made while running: rule, passed, value, limit, unit, detail. Rules: start_offset,
                  controller_limits, head_motion, and per report `watchdog` (value: tracking error rad;
                  tip_clearance_m, report_age_s) or a watchdog rule that tripped

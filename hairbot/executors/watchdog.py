@@ -1,10 +1,11 @@
 """`Watchdog`: what the xArm executor checks while it streams, and the first reason it has to stop.
 
-The executor feeds it every joint target it sends (`on_command`) and every report packet the SDK receives
-(`on_report`, from the SDK's report callback thread); before each sample it asks `check(now)`. The first rule
+The executor feeds it every joint target it sends (`on_command`), every report packet the SDK receives
+(`on_report`, from the SDK's report callback thread) and the joints it reads itself every `poll_every`
+targets (the report stream comes at 5 Hz); before each sample it asks `check(now)`. The first rule
 that fails is returned as a `WatchdogTrip`, and the executor stops the arm (SDK stop, then motors off). Rules:
 
-    controller_error   the report carries a controller error code (the controller has already stopped)
+    controller_error   a report carries a controller error code (the controller has already stopped)
     report_stalled     no report packet for longer than `report_timeout_s` (a frozen controller, a loose
                        report cable, an SDK thread that died): we no longer know where the arm is
     tracking           a reported joint is more than `max_tracking_error_rad` outside the range of angles it
@@ -51,6 +52,9 @@ class WatchdogConfig:
     """The reported tool tip may be at most this deep inside the head model, m."""
     first_report_timeout_s: float = 2.0
     """Before streaming, wait this long for the first report packet (then refuse), s."""
+    poll_every: int = 4
+    """Also read the joints (`get_servo_angle`) after every this many targets (0: never): the report stream
+    comes at 5 Hz, a poll every 4 targets at 100 Hz sees the arm at 25 Hz."""
 
     def validate(self) -> None:
         """Raise ConfigError unless every threshold is in its range."""
@@ -60,6 +64,7 @@ class WatchdogConfig:
             ("report_timeout_s", self.report_timeout_s, 0.01, 5.0),
             ("max_tip_penetration_m", self.max_tip_penetration_m, 0.0, 0.05),
             ("first_report_timeout_s", self.first_report_timeout_s, 0.01, 30.0),
+            ("poll_every", self.poll_every, 0, 1000),
         )
         for name, value, low, high in checks:
             if not (math.isfinite(value) and low <= value <= high):
@@ -89,13 +94,15 @@ class WatchdogTrip:
 
 @dataclass
 class Report:
-    """One report packet as the watchdog saw it: arrival time s, joints rad [6], error and warning codes."""
+    """What the arm said: arrival time s, joints rad [6], error and warning codes, state; source "report" (a
+    report packet from the SDK's stream) or "poll" (a `get_servo_angle` answer the executor asked for)."""
 
     time: float
     q: np.ndarray
     error_code: int = 0
     warn_code: int = 0
     state: int = 0
+    source: str = "report"
 
 
 @dataclass
@@ -135,7 +142,8 @@ class Watchdog:
         self._sent_q = np.zeros((num_samples, uf850.NUM_JOINTS))  # [T, 6] rad
         self._sent = 0
         self._lock = threading.Lock()
-        self._last: Report | None = None
+        self._last: Report | None = None  # the latest report or poll
+        self._last_packet: Report | None = None  # the latest report packet (the stall rule)
         self._checked: Report | None = None  # the last report the tracking rule looked at
         self._interrupted = False
         self._stream_started: float | None = None
@@ -151,12 +159,16 @@ class Watchdog:
         self._sent = max(self._sent, k + 1)
 
     def on_report(self, report: Report) -> None:
-        """A report packet arrived (any thread)."""
+        """A report packet or a poll arrived (any thread)."""
         with self._lock:
-            if self._last is not None:
-                self.stats.max_report_gap_s = max(self.stats.max_report_gap_s, report.time - self._last.time)
-            self._last = report
-            self.stats.reports += 1
+            if report.source == "report":
+                if self._last_packet is not None:
+                    gap = report.time - self._last_packet.time
+                    self.stats.max_report_gap_s = max(self.stats.max_report_gap_s, gap)
+                self._last_packet = report
+                self.stats.reports += 1
+            if self._last is None or report.time >= self._last.time:
+                self._last = report
 
     def interrupt(self) -> None:
         """The operator asked to stop (Ctrl-C)."""
@@ -164,7 +176,7 @@ class Watchdog:
 
     @property
     def last_report(self) -> Report | None:
-        """The latest report packet, or None before the first."""
+        """The latest report packet or poll, or None before the first."""
         with self._lock:
             return self._last
 
@@ -174,10 +186,12 @@ class Watchdog:
         cfg = self.config
         if self._interrupted:
             return WatchdogTrip("interrupted", 1.0, 0.0, "", "the operator pressed Ctrl-C")
-        report = self.last_report
-        if report is None:
+        with self._lock:
+            report, packet = self._last, self._last_packet
+        if packet is None:
             return WatchdogTrip("report_stalled", math.inf, cfg.report_timeout_s, "s", "no report packet yet")
-        if report.error_code:
+        if packet.error_code or report.error_code:
+            report = packet if packet.error_code else report
             return WatchdogTrip(
                 "controller_error",
                 report.error_code,
@@ -185,8 +199,8 @@ class Watchdog:
                 "",
                 f"the report carries controller error C{report.error_code}",
             )
-        since = self._stream_started if self._stream_started is not None else report.time
-        age = now - max(report.time, since)
+        since = self._stream_started if self._stream_started is not None else packet.time
+        age = now - max(packet.time, since)
         self.stats.max_report_gap_s = max(self.stats.max_report_gap_s, age)
         if age > cfg.report_timeout_s:
             return WatchdogTrip(

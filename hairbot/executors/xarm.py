@@ -10,7 +10,8 @@ XArmExecutor protocol (every SDK call's return code is checked; any non-zero cod
     -> clean_error() -> clean_warn() -> motion_enable(enable=True) -> set_mode(1) -> set_state(0)
     -> a report packet has arrived; get_servo_angle(is_radian=True): the arm is at the trajectory's first sample
     -> set_servo_angle_j(angles_deg, is_radian=False) once per sample, at the trajectory's rate, each after
-       `Watchdog.check` passed (`watchdog`: tracking, stalled reports, controller error, tool tip vs head)
+       `Watchdog.check` passed (`watchdog`: tracking, stalled reports, controller error, tool tip vs head);
+       get_servo_angle(is_radian=True) every `watchdog.poll_every` samples, for the watchdog
     -> set_mode(0) -> set_state(0)                                     (back to position mode)
     -> release_report_callback -> disconnect()                         (disconnect only if we connected)
 
@@ -70,7 +71,7 @@ from hairbot.executors.controller_limits import (
     check_trajectory_against_caps,
 )
 from hairbot.executors.runlog import RunLog
-from hairbot.executors.watchdog import Watchdog, WatchdogTrip
+from hairbot.executors.watchdog import Report, Watchdog, WatchdogTrip
 from hairbot.executors.xarm_config import POSITION_MODE, SERVO_MODE, XArmConfig
 from hairbot.executors.xarm_reports import ReportFeed, ReportFeedError
 from hairbot.executors.xarm_sdk import (  # noqa: F401  (API_CODES, SDK_LOGGER, quiet_sdk: importable from here)
@@ -411,6 +412,7 @@ class XArmExecutor(Executor):
         targets_deg = np.degrees(np.asarray(tr.q))  # [T, 6] rad -> deg, explicit
         dt = 1.0 / tr.rate_hz
         min_interval = cfg.min_send_interval_fraction * dt
+        poll = cfg.watchdog.poll_every
         previous = self._install_sigint(watchdog)
         try:
             t0 = self._clock()
@@ -440,6 +442,8 @@ class XArmExecutor(Executor):
                 self._sent = k + 1
                 self._write("command", k=k, q=tr.q[k])
                 self._check_controller(f"at sample {k}")
+                if poll and (k + 1) % poll == 0 and k + 1 < len(tr):
+                    self._poll(watchdog, k)
                 if k + 1 < len(tr):
                     wait = t0 + tr.t[k + 1] - self._clock()  # hold the trajectory's rate
                     if wait > 0:
@@ -451,6 +455,16 @@ class XArmExecutor(Executor):
             self._restore_sigint(previous)
             self._write_watchdog_summary(watchdog)
         return self._sent
+
+    def _poll(self, watchdog: Watchdog, k: int) -> None:
+        """Read the joints (radians, explicitly) for the watchdog; a failed read aborts."""
+        code, angles = self.sdk.get_servo_angle(is_radian=True)
+        if code != 0:
+            self._write("call", name="get_servo_angle", args={"sample": k}, code=code)
+            raise _Abort(f"get_servo_angle returned code {code} after sample {k} ({self._explain(code)})")
+        q = np.asarray(angles, dtype=np.float64)[: uf850.NUM_JOINTS]
+        watchdog.on_report(Report(self._clock(), q, source="poll"))
+        self._write("state", q=q, error=0, warn=0, state=0, source="poll")
 
     def _write_watchdog_summary(self, watchdog: Watchdog) -> None:
         stats = watchdog.stats

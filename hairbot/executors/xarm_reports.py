@@ -60,7 +60,9 @@ class ReportFeed:
         if watchdog is not None:
             watchdog.on_report(report)
         if self._run_log is not None:
-            self._run_log.write("state", q=joints, error=report.error_code, warn=report.warn_code, state=report.state)
+            self._run_log.write(
+                "state", q=joints, error=report.error_code, warn=report.warn_code, state=report.state, source="report"
+            )
 
     def start(self) -> None:
         """Register the callback (joints, state, error and warning codes). Raises ReportFeedError."""

@@ -55,7 +55,11 @@ def sim_server():
 
 
 def scaled_executor(**config) -> XArmExecutor:
-    """The real SDK through the default factory; the trajectory clock runs TIME_SCALE x faster."""
+    """The real SDK through the default factory; the trajectory clock runs TIME_SCALE x faster (and the
+    watchdog's joint reads come TIME_SCALE x fewer samples apart: the same number per wall-clock second)."""
+    from hairbot.executors.watchdog import WatchdogConfig
+
+    config.setdefault("watchdog", WatchdogConfig(poll_every=4 * int(TIME_SCALE)))
     return XArmExecutor(
         XArmConfig(ip="127.0.0.1", settle_s=0.05, max_lateness_s=1.0, **config),  # 250 ms: the host is shared
         clock=lambda: time.perf_counter() * TIME_SCALE,

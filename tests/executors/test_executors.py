@@ -91,7 +91,8 @@ def test_xarm_aborts_on_an_error_code_and_goes_to_the_safe_pose(checked):
     assert "set_servo_angle_j returned code 9 at sample 10" in result.aborted_reason
     names = fake.names()
     assert names.count("set_servo_angle_j") == 11  # the failing call, then no more
-    after = names[names.index("set_servo_angle_j") + 11 :]
+    last_servo = len(names) - 1 - names[::-1].index("set_servo_angle_j")
+    after = names[last_servo + 1 :]
     assert after == [
         "set_state",
         "clean_error",
@@ -102,7 +103,7 @@ def test_xarm_aborts_on_an_error_code_and_goes_to_the_safe_pose(checked):
         "set_servo_angle",
         "disconnect",
     ]
-    stop = fake.calls[names.index("set_servo_angle_j") + 11]
+    stop = fake.calls[last_servo + 1]
     assert stop[1] == (4,)  # stop state first
     move = fake.calls[-2]
     np.testing.assert_allclose(move[2]["angle"], np.degrees(checked.q[0]), atol=1e-9)

@@ -25,8 +25,10 @@ pytestmark = pytest.mark.filterwarnings("ignore:The 'warn' method is deprecated:
 
 
 def executor(**kwargs) -> XArmExecutor:
-    """The real SDK; the trajectory clock runs TIME_SCALE x faster (see test_controller_sim)."""
+    """The real SDK; the trajectory clock runs TIME_SCALE x faster, the joints are read every 16 targets (see
+    test_controller_sim.scaled_executor)."""
     config = {"ip": "127.0.0.1", "settle_s": 0.05, "max_lateness_s": 1.0, **kwargs.pop("config", {})}
+    config.setdefault("watchdog", WatchdogConfig(poll_every=4 * int(TIME_SCALE)))
     return XArmExecutor(
         XArmConfig(**config),
         clock=lambda: time.perf_counter() * TIME_SCALE,
@@ -58,7 +60,7 @@ def test_a_stuck_joint_trips_tracking_and_the_arm_is_stopped_and_disabled(sim_se
 def test_a_stalled_report_stream_trips(sim_server, checked):  # noqa: F811
     controller = sim_server.controller
     controller.after_servo_commands(30, controller.pause_reports)
-    result = executor(config={"watchdog": WatchdogConfig(report_timeout_s=0.4)}).execute(checked)
+    result = executor(config={"watchdog": WatchdogConfig(report_timeout_s=0.4, poll_every=16)}).execute(checked)
     assert not result.completed and result.data["watchdog_trip"].rule == "report_stalled", result.aborted_reason
     assert "no report packet for" in result.aborted_reason
     assert 30 <= result.samples_sent < 30 + 0.4 * 100 + 60  # within the timeout (+ the report period)
