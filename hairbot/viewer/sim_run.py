@@ -1,6 +1,7 @@
 """A `hairbot sim` output folder as two frames: the initial hair with the comb at the stroke's start, and the
 final hair (after the stroke and the settle) with the comb at its end, coloured by displacement from the
-initial hair, which is also drawn beside it. The stroke's tip path and summary.json's checks are shown."""
+initial hair, which is also drawn beside it. The stroke's tip path and summary.json's checks are shown.
+A `hairbot execute --sim --out` folder (hair_before.npz, hair_after.npz; no stroke file) reads the same way."""
 
 from __future__ import annotations
 
@@ -9,6 +10,17 @@ from pathlib import Path
 from hairbot.errors import HairbotError
 from hairbot.viewer.errors import ViewerError
 from hairbot.viewer.source import Frame, FrameList, read_json
+
+SIM_FILES = (("initial.npz", "final.npz"), ("hair_before.npz", "hair_after.npz"))
+"""(before, after) hair file names of a sim folder: `hairbot sim --out`, `hairbot execute --sim --out`."""
+
+
+def sim_files(folder: Path) -> tuple[Path, Path] | None:
+    """The (before, after) hair files of `folder`, or None if it has neither pair."""
+    for before, after in SIM_FILES:
+        if (folder / before).is_file() and (folder / after).is_file():
+            return folder / before, folder / after
+    return None
 
 
 def _strands(path: Path):
@@ -28,13 +40,16 @@ def _summary_text(summary: dict) -> str:
 
 def open_sim_run(folder: Path) -> FrameList:
     """The frames of a `hairbot sim --out` folder (initial.npz, final.npz; stroke.json and summary.json when
-    present)."""
+    present) or of a `hairbot execute --sim --out` folder."""
     from hairbot.stroke import Stroke
 
     folder = Path(folder)
-    initial, final = _strands(folder / "initial.npz"), _strands(folder / "final.npz")
+    files = sim_files(folder)
+    if files is None:
+        raise ViewerError(f"{folder}: expected {' and '.join(SIM_FILES[0])} (or {' and '.join(SIM_FILES[1])})")
+    initial, final = _strands(files[0]), _strands(files[1])
     if initial.shape != final.shape:
-        raise ViewerError(f"{folder}: initial.npz is {initial.shape} but final.npz is {final.shape}")
+        raise ViewerError(f"{folder}: {files[0].name} is {initial.shape} but {files[1].name} is {final.shape}")
     stroke = None
     if (folder / "stroke.json").is_file():
         try:

@@ -2,11 +2,12 @@
 sequence of `Frame`s, and `open_source` picks the kind from the path.
 
 Kinds, by what the path holds:
-    sim run        a folder with initial.npz and final.npz (`hairbot sim --out`)
+    sim run        a folder with initial.npz and final.npz (`hairbot sim --out`), or hair_before.npz and
+                   hair_after.npz (`hairbot execute --sim --out`)
     dataset        a folder with dataset.json (`hairbot data generate`)
     episode        a folder with episode.json (`hairbot demo --out`)
     execution log  a .jsonl file (a run log: one JSON object per line, `hairbot.viewer.arm_track`), or a folder
-                   with one
+                   of them (the newest by name: `hairbot execute`'s hairbot-runs/run-<UTC time>.jsonl)
     arm plan       a .json with "t" and "q" (`hairbot execute --json`)
     scene          a MuJoCo .xml (the scene alone)
 """
@@ -126,11 +127,12 @@ def read_json(path: Path) -> object:
 
 
 def _folder_log(folder: Path) -> Path | None:
-    """The execution log in `folder`: EXECUTION_LOG, else its only .jsonl file, else None."""
+    """The execution log in `folder`: EXECUTION_LOG, else its last .jsonl file by name (the newest of
+    `hairbot execute`'s run-<UTC time>.jsonl logs), else None."""
     if (folder / EXECUTION_LOG).is_file():
         return folder / EXECUTION_LOG
-    logs = sorted(folder.glob("*.jsonl"))
-    return logs[0] if len(logs) == 1 else None
+    logs = sorted(p for p in folder.glob("*.jsonl") if p.is_file())
+    return logs[-1] if logs else None
 
 
 def source_kind(path: Path) -> str:
@@ -139,7 +141,9 @@ def source_kind(path: Path) -> str:
     if not path.exists():
         raise ViewerError(f"{path}: no such file or folder")
     if path.is_dir():
-        if (path / "initial.npz").is_file() and (path / "final.npz").is_file():
+        from hairbot.viewer.sim_run import sim_files
+
+        if sim_files(path) is not None:
             return "sim run"
         if (path / "dataset.json").is_file():
             return "dataset"

@@ -198,3 +198,17 @@ def test_save_episode_strands_round_trips_through_the_viewer(tmp_path: Path):
     np.testing.assert_allclose(source.frame(3).strands, goal + 0.004, atol=1e-6)
     np.testing.assert_allclose(source.frame(3).beside, goal + 0.001, atol=1e-6)
     assert "absent" not in source.frame(3).text
+
+
+def test_execute_sim_folder_and_a_folder_of_run_logs(tmp_path: Path):
+    folder = write_sim_run(tmp_path / "execute")
+    (folder / "initial.npz").rename(folder / "hair_before.npz")
+    (folder / "final.npz").rename(folder / "hair_after.npz")
+    (folder / "stroke.json").unlink()
+    source = open_source(folder)
+    assert source.kind == "sim run" and len(source) == 2 and source.frame(1).stroke is None
+    runs = tmp_path / "hairbot-runs"
+    write_run_log(runs / "run-20261221T100000Z.jsonl", samples=2)
+    write_run_log(runs / "run-20261221T110000Z.jsonl", samples=4)
+    source = open_source(runs)
+    assert source.path.name == "run-20261221T110000Z.jsonl" and len(source) == 4
