@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--log", type=Path, default=None, help="--execute: the run log (default hairbot-runs/run-<UTC time>.jsonl)"
     )
     p.add_argument(
+        "--arm-config",
+        type=Path,
+        default=None,
+        help="--robot-ip: XArmConfig fields as JSON (watchdog thresholds, controller limits; docs/real-arm.md)",
+    )
+    p.add_argument(
         "--calibration",
         type=Path,
         default=None,
@@ -84,11 +90,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def make_xarm_executor(ip: str):
-    """The executor for a real arm (a module-level hook so tests can inject a fake SDK)."""
+def make_xarm_executor(ip: str, config=None):
+    """The executor for a real arm (a module-level hook so tests can inject a fake SDK); config: an XArmConfig
+    (default: the defaults, at `ip`)."""
     from hairbot.executors import XArmConfig, XArmExecutor
 
-    return XArmExecutor(XArmConfig(ip=ip))
+    return XArmExecutor(config or XArmConfig(ip=ip))
+
+
+def _arm_config(path: Path | None, ip: str):
+    """`--arm-config FILE` -> XArmConfig at `ip` (None without the option)."""
+    if path is None:
+        return None
+    from hairbot.executors.xarm_config import xarm_config_from_json
+
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"--arm-config {path}: cannot read ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise ConfigError(f"--arm-config {path}: not JSON ({exc})") from None
+    return xarm_config_from_json(doc, ip=ip or "")
 
 
 def _q_start(text: str | None, robot):
@@ -124,6 +146,9 @@ def _check_arguments(args: argparse.Namespace) -> None:
     check_output_file(args.log, "--log")
     if args.calibration is not None:
         _calibration(args.calibration)
+    if args.arm_config is not None and not args.robot_ip:
+        raise ConfigError("--arm-config configures the real arm; add --robot-ip")
+    _arm_config(args.arm_config, args.robot_ip)
     if args.q_start is not None:
         _q_start(args.q_start, None)
     check_output_file(args.json, "--json")
@@ -151,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
     executor = None
     try:
         if args.robot_ip:
-            executor = make_xarm_executor(args.robot_ip)
+            config = _arm_config(args.arm_config, args.robot_ip)
+            executor = make_xarm_executor(args.robot_ip, config) if config else make_xarm_executor(args.robot_ip)
             executor.connect()
             q0 = executor.read_joint_positions()
             print(f"arm at {args.robot_ip}: q = {np.round(q0, 4).tolist()} rad")

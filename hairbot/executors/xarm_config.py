@@ -1,7 +1,15 @@
-"""`XArmConfig`: the real arm's connection, streaming, watchdog and controller-limit settings; the modes."""
+"""`XArmConfig`: the real arm's connection, streaming, watchdog and controller-limit settings; the modes.
+
+`xarm_config_from_json` builds one from a JSON object (what `hairbot execute --arm-config FILE` reads), e.g.
+
+    {"retreat_on_abort": false,
+     "watchdog": {"max_tracking_error_rad": 0.026, "report_timeout_s": 0.4},
+     "limits": {"collision_sensitivity": 4, "reduced_tcp_speed_mm_s": 200}}
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -70,3 +78,39 @@ POSITION_MODE = 0
 """xArm controller mode 0: position control, the controller plans moves (`set_servo_angle`)."""
 SERVO_MODE = 1
 """xArm controller mode 1: servo motion, joint targets streamed with `set_servo_angle_j`."""
+
+
+def _fields(cls) -> dict:
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+def _build(cls, doc: dict, where: str, nested: dict):
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{where}: expected a JSON object, got {type(doc).__name__}")
+    names = _fields(cls)
+    unknown = sorted(set(doc) - set(names))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(names)}")
+    kwargs = {}
+    for key, value in doc.items():
+        if key in nested:
+            kwargs[key] = None if value is None else _build(nested[key], value, f"{where}.{key}", {})
+        elif key == "safe_pose_rad" and value is not None:
+            kwargs[key] = tuple(float(v) for v in value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def xarm_config_from_json(doc: dict, ip: str = "") -> XArmConfig:
+    """An XArmConfig from a JSON object of its fields (nested "watchdog" and "limits" objects; "limits": null
+    leaves the controller's settings alone), with `ip` set; validated. Unknown keys raise ConfigError listing
+    the valid ones."""
+    config = _build(XArmConfig, doc, "arm config", {"watchdog": WatchdogConfig, "limits": ControllerLimitsConfig})
+    if ip:
+        config.ip = ip
+    try:
+        config.validate()
+    except TypeError as exc:  # a string where a number belongs, ...
+        raise ConfigError(f"arm config: a value has the wrong type ({exc})") from None
+    return config

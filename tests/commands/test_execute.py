@@ -246,3 +246,28 @@ def test_log_and_calibration_arguments(tmp_path, capsys):
     argv = ["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--execute", "--calibration", str(bad)]
     code, _, err = run_cli(argv, capsys)
     assert code == 2 and "expected a JSON object" in err and len(err.strip().splitlines()) == 1
+
+
+def test_arm_config_sets_the_controller_limits_on_the_simulated_controller(sim_server, tmp_path, capsys):  # noqa: F811
+    arm = tmp_path / "arm.json"
+    arm.write_text('{"max_lateness_s": 0.5, "limits": {"collision_sensitivity": 5, "reduced_tcp_speed_mm_s": 250}}')
+    sim_server.controller.after_servo_commands(3, sim_server.controller.press_emergency_stop)  # keep it short
+    argv = ["--stroke", str(EXAMPLE), "--robot-ip", "127.0.0.1", "--execute", "--yes", "--log", str(tmp_path / "r")]
+    code, out, err = run_cli([*argv, "--arm-config", str(arm)], capsys)
+    assert code == 2 and "aborted after 2 of" in err, err  # the limits were set before the first target
+    limits = sim_server.controller.limits
+    assert limits.collision_sensitivity == 5 and limits.reduced_mode and limits.reduced_tcp_speed_mm_s == 250
+
+
+def test_arm_config_errors_are_one_line(tmp_path, capsys):
+    arm = tmp_path / "arm.json"
+    for text, message in (
+        ('{"watchdog": {"max_tracking_eror_rad": 0.1}}', "unknown key(s) ['max_tracking_eror_rad']"),
+        ('{"limits": {"collision_sensitivity": 0}}', "0 turns collision detection off"),
+        ('{"max_lateness_s": "fast"}', "wrong type"),
+        ("[1]", "expected a JSON object"),
+    ):
+        arm.write_text(text)
+        code, _, err = run_cli(["--stroke", str(EXAMPLE), "--robot-ip", "192.0.2.1", "--arm-config", str(arm)], capsys)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and message in lines[0], err
