@@ -14,7 +14,19 @@ import sys
 
 from hairbot.errors import HairbotError
 
-SUBCOMMANDS = ("sim", "demo", "styles", "show", "execute", "data", "train", "controller_sim")
+SUBCOMMANDS = (
+    "sim",
+    "demo",
+    "styles",
+    "show",
+    "view",
+    "execute",
+    "replay",
+    "controller_sim",
+    "perceive",
+    "data",
+    "train",
+)
 """Modules under hairbot.commands, in the order `hairbot --help` lists them."""
 
 
