@@ -28,6 +28,7 @@ import torch
 
 from hairbot.hair.styles import UNSEEN_STYLES, style_config
 from hairbot.perception.cameras import Intrinsics
+from hairbot.perception.orientation import OrientationConfig
 from hairbot.perception.pipeline import PerceptionConfig, estimate_state
 from hairbot.perception.render import RenderConfig
 from hairbot.perception.simulate import capture_poses, render_views, simulated_hair, state_errors
@@ -45,6 +46,7 @@ def main() -> int:
     parser.add_argument("--width", type=int, default=320, help="image width px (height 9/16 of it; D405: 1280)")
     parser.add_argument("--poses", choices=("robot", "sphere"), default="robot")
     parser.add_argument("--depth-noise", action="store_true", help="D405-like depth noise and holes")
+    parser.add_argument("--angles", type=int, default=180, help="Gabor filter angles (default 180)")
     parser.add_argument("--backend", choices=("opencv", "torch"), default="opencv")
     parser.add_argument("--device", default="cpu", help="torch device of --backend torch")
     parser.add_argument("--json", type=Path, help="write the results here")
@@ -58,7 +60,9 @@ def main() -> int:
         style_config(style)
     height = max(16, round(args.width * 9 / 16))
     intrinsics = Intrinsics.d405().scaled(args.width, height)
-    config = PerceptionConfig(backend=args.backend, device=args.device)
+    config = PerceptionConfig(
+        orientation=OrientationConfig(num_angles=args.angles), backend=args.backend, device=args.device
+    )
     render = RenderConfig(depth_noise=args.depth_noise, seed=args.seed)
 
     poses = {}
@@ -117,6 +121,7 @@ def main() -> int:
                 "poses": args.poses,
                 "depth_noise": args.depth_noise,
                 "backend": args.backend,
+                "angles": args.angles,
                 "device": args.device,
                 "seed": args.seed,
             },

@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--height", type=int, default=None, help="image height, px (default: width * 9 / 16)")
     p.add_argument("--poses", choices=("robot", "sphere"), default="robot", help="capture poses (default robot)")
     p.add_argument("--depth-noise", action="store_true", help="D405-like depth noise and holes")
+    p.add_argument("--angles", type=int, default=180, help="Gabor filter angles (default 180, the published bank)")
     p.add_argument("--backend", choices=("opencv", "torch"), default="opencv", help="orientation filtering")
     p.add_argument("--device", default="cpu", help="torch device of --backend torch (cpu | cuda:0)")
     p.add_argument("--no-images", action="store_true", help="do not write the per-view PNGs")
@@ -52,12 +53,14 @@ def run(args: argparse.Namespace) -> int:
     check_count(args.width, "--width", 16)
     check_count(args.height, "--height", 16)
     check_count(args.steps, "--steps", 0)
+    check_count(args.angles, "--angles", 4)
     check_count(args.strands, "--strands", 1)
     check_count(args.vertices, "--vertices", 2)
     check_output_dir(args.out)
 
     from hairbot.hair.styles import UNSEEN_STYLES, style_config
     from hairbot.perception.cameras import Intrinsics
+    from hairbot.perception.orientation import OrientationConfig
     from hairbot.perception.pipeline import PerceptionConfig, estimate_state
     from hairbot.perception.render import RenderConfig
     from hairbot.perception.simulate import capture_poses, render_views, simulated_hair, state_errors
@@ -75,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
     rendered = render_views(strands, poses, intrinsics, RenderConfig(depth_noise=args.depth_noise, seed=args.seed))
     views = [r.view for r in rendered]
     log("estimating the state")
-    config = PerceptionConfig(backend=args.backend, device=args.device)
+    config = PerceptionConfig(
+        orientation=OrientationConfig(num_angles=args.angles), backend=args.backend, device=args.device
+    )
     result = estimate_state(views, config)
     log(f"scoring against the simulator's strands ({result.counts['kept']} points)")
     errors = state_errors(result.state, strands, result.points, seed=args.seed)
@@ -98,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         "poses": args.poses,
         "depth_noise": bool(args.depth_noise),
         "backend": args.backend,
+        "angles": args.angles,
         "points": result.counts,
         "timings_s": {**result.timings_s, "command": time.perf_counter() - t_start},
     }

@@ -38,6 +38,7 @@ _WHERE = {
     "PerceptionResult": ".pipeline",
     "estimate_state": ".pipeline",
     "view_quality": ".pipeline",
+    "SimulatedCapture": ".simulate",
     "capture_poses": ".simulate",
     "render_views": ".simulate",
     "simulated_hair": ".simulate",

@@ -22,6 +22,7 @@ from hairbot.errors import ConfigError
 from hairbot.perception.cameras import Intrinsics
 from hairbot.perception.capture import CaptureConfig, CapturePlan, plan_capture, sphere_poses, spread_subset
 from hairbot.perception.lifting import OrientedPoints
+from hairbot.perception.pipeline import PerceptionConfig, PerceptionResult, estimate_state
 from hairbot.perception.render import RenderConfig, RenderedView, render_view
 from hairbot.state.grid import HairState
 
@@ -79,6 +80,32 @@ def _with_views(config: CaptureConfig, views: int) -> CaptureConfig:
     from dataclasses import replace
 
     return replace(config, views=views)
+
+
+class SimulatedCapture:
+    """A wrist camera on simulated hair: the capture poses planned once, then `observe(strands)` renders the
+    views of the current strands and estimates the state (the closed loop's `estimated` perception).
+
+    views: how many views; poses: "robot" (through the arm, `capture_poses`) or "sphere"; intrinsics: the
+    camera at its image size (None: the D405 at 320 x 180); render / perception: their configs."""
+
+    def __init__(
+        self,
+        views: int = 16,
+        poses: PoseSource = "robot",
+        intrinsics: Intrinsics | None = None,
+        render: RenderConfig | None = None,
+        perception: PerceptionConfig | None = None,
+    ):
+        self.intrinsics = (intrinsics or Intrinsics.d405().scaled(320, 180)).validate()
+        self.render = (render or RenderConfig()).validate()
+        self.perception = (perception or PerceptionConfig()).validate()
+        self.poses, self.plan = capture_poses(views, poses)
+
+    def observe(self, strands_head: np.ndarray) -> PerceptionResult:
+        """The estimated state of strands [S, N, 3] (m, head frame) seen from the capture poses."""
+        views = [r.view for r in render_views(strands_head, self.poses, self.intrinsics, self.render)]
+        return estimate_state(views, self.perception)
 
 
 def render_views(

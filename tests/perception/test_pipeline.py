@@ -111,3 +111,12 @@ def test_point_errors_equal_the_metrics_summary():
     for ours, theirs in (("cd_mean", ("cd_point", "mean")), ("cd_p90", ("cd_point", "p90")),
                          ("ori_mean", ("err_ori", "mean")), ("ori_p90", ("err_ori", "p90"))):  # fmt: skip
         assert p[ours] == pytest.approx(s[theirs[0]][theirs[1]], rel=1e-9)
+
+
+def test_simulated_capture_observes_strands():
+    from hairbot.perception.simulate import SimulatedCapture
+
+    strands = simulated_hair("pixie", seed=1, strands=60, vertices=12)
+    capture = SimulatedCapture(views=4, poses="sphere", intrinsics=Intrinsics.d405().scaled(96, 54))
+    result = capture.observe(strands)
+    assert len(result.views) == 4 and result.state.occupancy.sum() > 0
