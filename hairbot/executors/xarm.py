@@ -110,7 +110,8 @@ class XArmExecutor(Executor):
     calibration: what the run relies on (hand-eye, head pose), written to the log. head_monitor: an object
     whose `check()` returns a `hairbot.robot.head_pose.HeadMotion` (re-registers the head before each
     stroke); replan: called with (checked, motion) when the head moved, returns the trajectory to run instead
-    (None: refuse). head/T_flange_tip: the head model and tool the watchdog's clearance rule uses.
+    (None: refuse). The watchdog's clearance rule uses the head model at the latest measured head pose
+    (`T_base_head`), or at the planned one without a monitor.
     """
 
     name = "xarm"
@@ -239,12 +240,15 @@ class XArmExecutor(Executor):
     def _run(self, checked: CheckedTrajectory) -> ExecutionResult:
         cfg = self.config
         self.log = []
+        self._feed = None
         started = self._clock()
-        self._write_run_start(checked)
+        self._write_run_start()
         result: ExecutionResult | None = None
         trip: WatchdogTrip | None = None
+        failure = "the run ended without a result"  # what the stop line says if an exception escapes
         try:
             checked = self._check_head(checked)
+            self._write_plan(checked)
             self.connect()
             try:
                 self._feed = ReportFeed(self.sdk, self._clock, self.run_log)
@@ -262,19 +266,19 @@ class XArmExecutor(Executor):
                 self._stream(checked)
                 self._call("set_mode", POSITION_MODE)
                 self._call("set_state", 0)
+                result = self._result(True, self._sent, started, "", None)
             except _Trip as exc:
                 trip = exc.trip
-                if trip.rule == "interrupted":
-                    self._stop_and_disable("interrupted by the operator (Ctrl-C)")
-                    result = self._result(False, self._sent, started, trip.reason, None, trip)
-                    raise KeyboardInterrupt from None
                 self._stop_and_disable(trip.reason)
                 result = self._result(False, self._sent, started, trip.reason, None, trip)
+                if trip.rule == "interrupted":
+                    raise KeyboardInterrupt from None
             except KeyboardInterrupt:
                 # Ctrl-C outside the stream (or without our handler): stop where it is, motors off, let it through.
                 if result is None:
-                    self._stop_and_disable("interrupted by the operator (Ctrl-C)")
-                    result = self._result(False, self._sent, started, "interrupted by the operator (Ctrl-C)", None)
+                    reason = "interrupted by the operator (Ctrl-C)"
+                    self._stop_and_disable(reason)
+                    result = self._result(False, self._sent, started, reason, None)
                 raise
             except Exception as exc:  # _Abort, or anything the SDK raises (a lost connection, ...)
                 reason = exc.reason if isinstance(exc, _Abort) else f"the SDK raised {exc!r}"
@@ -286,13 +290,14 @@ class XArmExecutor(Executor):
                 result = self._result(False, self._sent, started, reason, recovered)
         except _Abort as exc:  # refused before connecting (the head moved)
             result = self._result(False, 0, started, exc.reason, None)
+        except BaseException as exc:  # cannot connect, Ctrl-C, ...: logged as the reason, then let through
+            failure = str(exc) or type(exc).__name__
+            raise
         finally:
             if self._feed is not None:
                 self._feed.stop()
             self.disconnect()
-            if result is None:
-                result = self._result(True, self._sent, started, "", None)
-            self._write_run_stop(result, trip)
+            self._write_run_stop(result or self._result(False, self._sent, started, failure, None), trip)
         return result
 
     def _result(self, completed, sent, started, reason, recovered, trip: WatchdogTrip | None = None):
@@ -314,15 +319,18 @@ class XArmExecutor(Executor):
         except ReportFeedError as exc:
             raise _Abort(str(exc)) from None
 
-    def _write_run_start(self, checked: CheckedTrajectory) -> None:
+    def _write_run_start(self) -> None:
         self._sent = 0
         if self.run_log is None:
             return
-        tr = checked.trajectory
         self.run_log.header(self.name, self.config.ip)
         self._write("config", xarm=_config_json(self.config))
         if self.calibration is not None:
             self._write("calibration", **self.calibration)
+
+    def _write_plan(self, checked: CheckedTrajectory) -> None:
+        """The trajectory about to run (after a re-plan, the new one)."""
+        tr = checked.trajectory
         segments = [{"label": s.label, "start": s.start, "stop": s.stop} for s in tr.segments]
         checks = [c.to_json() for c in checked.report.checks]
         self._write("plan", rate_hz=tr.rate_hz, t=tr.t, q=tr.q, segments=segments, checks=checks, passed=checked.passed)
@@ -355,6 +363,7 @@ class XArmExecutor(Executor):
             unit="m",
             detail=motion.reason,
             angle_deg=motion.angle_deg,
+            T_base_head=self.T_base_head,
         )
         if not motion.moved:
             return checked
@@ -417,6 +426,7 @@ class XArmExecutor(Executor):
         try:
             t0 = self._clock()
             last_send = -math.inf
+            worst = 0.0  # s, the stream's largest lateness
             for k in range(len(tr)):
                 now = self._clock()
                 trip = watchdog.check(now)
@@ -432,6 +442,7 @@ class XArmExecutor(Executor):
                     )
                     raise _Trip(trip)
                 lateness = now - (t0 + tr.t[k])
+                worst = max(worst, lateness)
                 if lateness > cfg.max_lateness_s:
                     raise _Abort(f"streaming fell {lateness * 1000:.0f} ms behind at sample {k}")
                 if now < last_send + min_interval:
@@ -453,6 +464,7 @@ class XArmExecutor(Executor):
                 raise _Trip(trip)
         finally:
             self._restore_sigint(previous)
+            self.log.append(f"stream: {self._sent} of {len(tr)} samples sent, max lateness {worst * 1000:.1f} ms")
             self._write_watchdog_summary(watchdog)
         return self._sent
 

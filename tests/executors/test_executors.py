@@ -258,3 +258,21 @@ def test_xarm_rechecks_the_head_before_each_stroke_and_refuses_or_replans(checke
     assert result.completed and len(replanned) == 1 and replanned[0].shift_m == pytest.approx(0.012)
     assert any(line.startswith("re-planned: head moved") for line in result.log)
     np.testing.assert_allclose(ex.T_base_head, moved)  # the watchdog checks against the new head pose
+
+
+def test_xarm_run_log_says_why_when_the_arm_cannot_be_reached(checked, tmp_path):
+    from hairbot.executors.runlog import RunLog, read_run_log
+
+    ex, fake, _ = make_executor(checked)
+
+    def refuse():
+        raise Exception("connect socket failed")
+
+    fake.connect = refuse
+    ex.attach_run_log(RunLog(tmp_path / "run.jsonl"))
+    with pytest.raises(ExecutionError, match="cannot connect"):
+        ex.execute(checked)
+    ex.run_log.close()
+    record = read_run_log(tmp_path / "run.jsonl")
+    assert record.stop["completed"] is False and "cannot connect to the controller at 192.0.2.1" in record.stop_reason
+    assert record.plan is not None and len(record.command_q) == 0

@@ -24,15 +24,15 @@ from tests.executors.test_controller_sim import TIME_SCALE, checked, sim_server 
 pytestmark = pytest.mark.filterwarnings("ignore:The 'warn' method is deprecated:DeprecationWarning")  # the SDK's
 
 
-def executor(**kwargs) -> XArmExecutor:
-    """The real SDK; the trajectory clock runs TIME_SCALE x faster, the joints are read every 16 targets (see
-    test_controller_sim.scaled_executor)."""
+def executor(scale: float = TIME_SCALE, **kwargs) -> XArmExecutor:
+    """The real SDK; the trajectory clock runs `scale` x faster, and the joints are read every 4 * scale targets
+    (the same number of reads per wall-clock second; see test_controller_sim.scaled_executor)."""
     config = {"ip": "127.0.0.1", "settle_s": 0.05, "max_lateness_s": 1.0, **kwargs.pop("config", {})}
-    config.setdefault("watchdog", WatchdogConfig(poll_every=4 * int(TIME_SCALE)))
+    config.setdefault("watchdog", WatchdogConfig(poll_every=int(4 * scale)))
     return XArmExecutor(
         XArmConfig(**config),
-        clock=lambda: time.perf_counter() * TIME_SCALE,
-        sleep=lambda dt: time.sleep(dt / TIME_SCALE),
+        clock=lambda: time.perf_counter() * scale,
+        sleep=lambda dt: time.sleep(dt / scale),
         **kwargs,
     )
 
@@ -119,8 +119,9 @@ def test_controller_limits_are_set_read_back_and_a_mismatch_refuses(sim_server, 
     assert controller.events.servo_targets == []
 
     limits = ControllerLimitsConfig(collision_sensitivity=4, reduced_tcp_speed_mm_s=220.0, reduced_joint_speed_deg_s=60)
+    controller.after_servo_commands(3, controller.press_emergency_stop)  # the limits are set before the first target
     result = executor(config={"limits": limits}).execute(checked)
-    assert result.completed, result.aborted_reason
+    assert result.samples_sent == 2, result.aborted_reason
     stored = controller.limits
     assert stored.collision_sensitivity == 4 and stored.reduced_mode is True
     assert stored.reduced_tcp_speed_mm_s == pytest.approx(220.0)
@@ -132,7 +133,7 @@ def test_controller_limits_are_set_read_back_and_a_mismatch_refuses(sim_server, 
 
 def test_the_streamed_targets_never_exceed_the_checked_limits(sim_server, checked, tmp_path):  # noqa: F811
     log = RunLog(tmp_path / "run.jsonl")
-    result = executor(run_log=log).execute(checked)
+    result = executor(scale=2.0, run_log=log).execute(checked)  # the whole stroke: 2x, for a shared test host
     log.close()
     assert result.completed, result.aborted_reason
     received = np.array([q for _, q in sim_server.controller.events.servo_targets])  # float32 on the wire
