@@ -190,14 +190,10 @@ class Watchdog:
             report, packet = self._last, self._last_packet
         if packet is None:
             return WatchdogTrip("report_stalled", math.inf, cfg.report_timeout_s, "s", "no report packet yet")
-        if packet.error_code or report.error_code:
-            report = packet if packet.error_code else report
+        error_code = packet.error_code or report.error_code
+        if error_code:
             return WatchdogTrip(
-                "controller_error",
-                report.error_code,
-                0,
-                "",
-                f"the report carries controller error C{report.error_code}",
+                "controller_error", error_code, 0, "", f"the report carries controller error C{error_code}"
             )
         since = self._stream_started if self._stream_started is not None else packet.time
         age = now - max(packet.time, since)

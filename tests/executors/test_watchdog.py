@@ -100,7 +100,8 @@ def test_a_controller_error_mid_stroke_is_reported_by_the_watchdog_or_the_stream
     controller = sim_server.controller
     controller.after_servo_commands(25, lambda: controller.inject_error(ERROR_COLLISION))
     result = executor(config={"retreat_on_abort": False}).execute(checked)
-    assert not result.completed and "C31" in result.aborted_reason and controller.state == STATE_STOPPED
+    assert not result.completed and "C31" in result.aborted_reason and 24 <= result.samples_sent <= 26
+    assert controller.state == STATE_STOPPED and not controller.enabled  # stopped, then motors off
 
 
 def test_controller_limits_are_set_read_back_and_a_mismatch_refuses(sim_server, checked):  # noqa: F811
