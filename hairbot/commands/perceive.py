@@ -8,8 +8,14 @@ state.npz (the estimated HairState); errors.json (cd_point_mean_m, cd_point_p90_
 err_ori_p90_deg, views, wall_s: images to state, and the details), also printed to stdout; capture.json
 (camera poses, the viewpoints the arm could not reach, the safety report).
 
+With --from DIR it estimates the state of a capture folder instead (views.json + images, the layout of
+`hairbot.perception.capture_files`; a real session's, or one written by --save-views) and writes
+estimate.json (views used and skipped, timings) in place of errors.json: there is no ground truth.
+
     hairbot perceive --views 16 --out runs/perceive
     hairbot perceive --views 8 --style pixie --seed 3 --poses sphere --depth-noise --out runs/pixie
+    hairbot perceive --views 8 --save-views runs/capture --out runs/a
+    hairbot perceive --from runs/capture --out runs/b
 """
 
 from __future__ import annotations
@@ -43,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=("opencv", "torch"), default="opencv", help="orientation filtering")
     p.add_argument("--device", default="cpu", help="torch device of --backend torch (cpu | cuda:0)")
     p.add_argument("--no-images", action="store_true", help="do not write the per-view PNGs")
+    p.add_argument("--from", dest="source", type=Path, help="estimate from this capture folder (views.json)")
+    p.add_argument("--save-views", type=Path, help="also write the rendered views as a capture folder here")
     p.set_defaults(func=run)
 
 
@@ -65,67 +73,83 @@ def run(args: argparse.Namespace) -> int:
     from hairbot.perception.render import RenderConfig
     from hairbot.perception.simulate import capture_poses, render_views, simulated_hair, state_errors
 
-    style = args.style or UNSEEN_STYLES[0]
-    style_config(style)  # an unknown name raises ConfigError listing the valid ones
-    height = args.height or max(16, round(args.width * 9 / 16))
-    t_start = time.perf_counter()
-    log(f"hair: {style} seed {args.seed}" + (f", settling {args.steps} steps" if args.steps else ""))
-    strands = simulated_hair(style, args.seed, args.strands, args.vertices, args.steps)
-    log(f"capture poses: {args.views} from the {args.poses}")
-    poses, plan = capture_poses(args.views, args.poses)
-    intrinsics = Intrinsics.d405().scaled(args.width, height)
-    log(f"rendering {len(poses)} views at {args.width} x {height}")
-    rendered = render_views(strands, poses, intrinsics, RenderConfig(depth_noise=args.depth_noise, seed=args.seed))
-    views = [r.view for r in rendered]
-    log("estimating the state")
     config = PerceptionConfig(
         orientation=OrientationConfig(num_angles=args.angles), backend=args.backend, device=args.device
     )
+    t_start = time.perf_counter()
+    if args.source is not None:
+        from hairbot.perception.capture_files import load_views
+
+        log(f"reading the capture in {args.source}")
+        views, strands, poses, plan, report = load_views(args.source), None, None, None, {"source": str(args.source)}
+    else:
+        style = args.style or UNSEEN_STYLES[0]
+        style_config(style)  # an unknown name raises ConfigError listing the valid ones
+        check_output_dir(args.save_views, "--save-views")
+        height = args.height or max(16, round(args.width * 9 / 16))
+        log(f"hair: {style} seed {args.seed}" + (f", settling {args.steps} steps" if args.steps else ""))
+        strands = simulated_hair(style, args.seed, args.strands, args.vertices, args.steps)
+        log(f"capture poses: {args.views} from the {args.poses}")
+        poses, plan = capture_poses(args.views, args.poses)
+        intrinsics = Intrinsics.d405().scaled(args.width, height)
+        log(f"rendering {len(poses)} views at {args.width} x {height}")
+        render = RenderConfig(depth_noise=args.depth_noise, seed=args.seed)
+        views = [r.view for r in render_views(strands, poses, intrinsics, render)]
+        if args.save_views is not None:
+            from hairbot.perception.capture_files import save_views
+
+            save_views(views, args.save_views)
+        report = {
+            "style": style,
+            "seed": args.seed,
+            "strands": int(strands.shape[0]),
+            "image_size": [args.width, height],
+            "poses": args.poses,
+            "depth_noise": bool(args.depth_noise),
+        }
+    log(f"estimating the state from {len(views)} views")
     result = estimate_state(views, config)
-    log(f"scoring against the simulator's strands ({result.counts['kept']} points)")
-    errors = state_errors(result.state, strands, result.points, seed=args.seed)
+    errors = {}
+    if strands is not None:
+        log(f"scoring against the simulator's strands ({result.counts['kept']} points)")
+        errors = state_errors(result.state, strands, result.points, seed=args.seed)
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     result.state.save(out / "state.npz")
     if not args.no_images:
-        _write_images(out / "views", rendered, result)
+        _write_images(out / "views", views, result)
     report = {
         **errors,
         "views": len(result.views),
         "wall_s": result.timings_s["total"],
-        "views_requested": args.views,
+        "views_requested": len(views) if args.source is not None else args.views,
         "views_skipped": result.skipped,
-        "style": style,
-        "seed": args.seed,
-        "strands": int(strands.shape[0]),
-        "image_size": [args.width, height],
-        "poses": args.poses,
-        "depth_noise": bool(args.depth_noise),
+        **report,
         "backend": args.backend,
         "angles": args.angles,
         "points": result.counts,
         "timings_s": {**result.timings_s, "command": time.perf_counter() - t_start},
     }
-    (out / "errors.json").write_text(json.dumps(report, indent=2) + "\n")
-    (out / "capture.json").write_text(json.dumps(_capture_json(poses, plan), indent=2) + "\n")
+    (out / ("errors.json" if strands is not None else "estimate.json")).write_text(json.dumps(report, indent=2) + "\n")
+    if poses is not None:
+        (out / "capture.json").write_text(json.dumps(_capture_json(poses, plan), indent=2) + "\n")
     json.dump(report, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0
 
 
-def _write_images(folder: Path, rendered, result) -> None:
+def _write_images(folder: Path, views, result) -> None:
     from hairbot.files import save_png
     from hairbot.perception.orientation import confidence_to_gray, orientation_to_rgb
 
     folder.mkdir(parents=True, exist_ok=True)
     maps = dict(zip(result.views, result.orientations))
-    for r in rendered:
-        name = r.view.name
-        save_png(folder / f"{name}_rgb.png", r.view.rgb)
-        if name in maps:
-            save_png(folder / f"{name}_orientation.png", orientation_to_rgb(maps[name], r.view.mask))
-            save_png(folder / f"{name}_confidence.png", confidence_to_gray(maps[name]))
+    for view in views:
+        save_png(folder / f"{view.name}_rgb.png", view.rgb)
+        if view.name in maps:
+            save_png(folder / f"{view.name}_orientation.png", orientation_to_rgb(maps[view.name], view.mask))
+            save_png(folder / f"{view.name}_confidence.png", confidence_to_gray(maps[view.name]))
 
 
 def _capture_json(poses, plan) -> dict:

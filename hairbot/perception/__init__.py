@@ -34,6 +34,8 @@ _WHERE = {
     "capture_directions": ".capture",
     "plan_capture": ".capture",
     "sphere_poses": ".capture",
+    "load_views": ".capture_files",
+    "save_views": ".capture_files",
     "PerceptionConfig": ".pipeline",
     "PerceptionResult": ".pipeline",
     "estimate_state": ".pipeline",

@@ -68,7 +68,7 @@ def test_perceive_command_writes_images_state_and_errors(tmp_path):
     out = tmp_path / "run"
     done = run_cli(
         "perceive", "--views", "4", "--width", "96", "--strands", "60", "--vertices", "12",
-        "--poses", "sphere", "--style", "pixie", "--out", str(out),
+        "--poses", "sphere", "--style", "pixie", "--out", str(out), "--save-views", str(tmp_path / "capture"),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
@@ -82,6 +82,10 @@ def test_perceive_command_writes_images_state_and_errors(tmp_path):
 
     assert HairState.load(out / "state.npz").occupancy.sum() > 0
     assert "perceive:" in done.stderr  # progress on stderr
+    again = run_cli("perceive", "--from", str(tmp_path / "capture"), "--out", str(tmp_path / "again"), "--no-images")
+    assert again.returncode == 0, again.stderr
+    estimate = json.loads((tmp_path / "again" / "estimate.json").read_text())
+    assert estimate["views"] == 4 and "cd_point_mean_m" not in estimate  # no ground truth in a capture folder
 
 
 @pytest.mark.parametrize(
