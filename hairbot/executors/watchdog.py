@@ -248,5 +248,11 @@ class Watchdog:
 
     def tip_clearance(self, q: np.ndarray) -> float:
         """Signed distance of the tool tip (FK of q [6] rad) to the head model surface, m (< 0: inside)."""
-        T = self.T_head_base @ uf850.dh_flange_pose(np.asarray(q, dtype=np.float64)) @ self.T_flange_tip
-        return float(self.head.sdf(T[:3, 3][None])[0])
+        return float(tip_clearances(q[None], self.head, np.linalg.inv(self.T_head_base), self.T_flange_tip)[0])
+
+
+def tip_clearances(q: np.ndarray, head: HeadModel, T_base_head: np.ndarray, T_flange_tip: np.ndarray) -> np.ndarray:
+    """Signed distance of the tool tip to the head model at T_base_head for joint samples q [T, 6] rad -> [T] m
+    (< 0: inside). The executor runs it on the whole trajectory against the re-measured head before moving."""
+    T = np.linalg.inv(T_base_head) @ uf850.dh_flange_pose(np.asarray(q, dtype=np.float64)) @ T_flange_tip
+    return head.sdf(T[..., :3, 3])

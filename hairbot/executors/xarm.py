@@ -3,7 +3,8 @@
 XArmExecutor protocol (every SDK call's return code is checked; any non-zero code, or a non-zero
 `error_code` reported by the controller while streaming, aborts):
 
-    head_monitor.check(): the head has not moved since planning (else re-plan through `replan`, or refuse)
+    head_monitor.check(): the head has not moved since planning (else re-plan through `replan`, or refuse), and
+       the planned tool tip stays out of the head at its measured pose (else refuse)
     connect() -> register_report_callback(...)                        (every report feeds the watchdog)
     -> set_collision_sensitivity, set_reduced_max_tcp_speed, set_reduced_max_joint_speed, set_reduced_mode
        -> get_reduced_states + the next report: every limit reads back as set (`controller_limits`)
@@ -71,7 +72,7 @@ from hairbot.executors.controller_limits import (
     check_trajectory_against_caps,
 )
 from hairbot.executors.runlog import RunLog
-from hairbot.executors.watchdog import Report, Watchdog, WatchdogTrip
+from hairbot.executors.watchdog import Report, Watchdog, WatchdogTrip, tip_clearances
 from hairbot.executors.xarm_config import POSITION_MODE, SERVO_MODE, XArmConfig
 from hairbot.executors.xarm_reports import ReportFeed, ReportFeedError
 from hairbot.executors.xarm_sdk import (  # noqa: F401  (API_CODES, SDK_LOGGER, quiet_sdk: importable from here)
@@ -365,14 +366,41 @@ class XArmExecutor(Executor):
             angle_deg=motion.angle_deg,
             T_base_head=self.T_base_head,
         )
-        if not motion.moved:
-            return checked
-        replanned = self.replan(checked, motion) if self.replan is not None else None
-        if replanned is None:
-            raise _Abort(f"{motion.reason}; re-plan from the new head pose (nothing moved)")
-        self.log.append(f"re-planned: {motion.reason}")
-        self.validate(replanned)
-        return replanned
+        if motion.moved:
+            replanned = self.replan(checked, motion) if self.replan is not None else None
+            if replanned is None:
+                raise _Abort(f"{motion.reason}; re-plan from the new head pose (nothing moved)")
+            self.log.append(f"re-planned: {motion.reason}")
+            self.validate(replanned)
+            checked = replanned
+        self._check_plan_against_head(checked)
+        return checked
+
+    def _check_plan_against_head(self, checked: CheckedTrajectory) -> None:
+        """The trajectory's tool tip against the head at its measured pose: refuse before moving if it would go
+        deeper than the watchdog allows (the watchdog would stop it mid-stroke)."""
+        from hairbot.head import default_head
+        from hairbot.robot.model import default_robot
+
+        limit = self.config.watchdog.max_tip_penetration_m
+        clearance = tip_clearances(checked.q, default_head(), self.T_base_head, default_robot().T_flange_tip)
+        k = int(np.argmin(clearance))
+        passed = bool(clearance[k] >= -limit)
+        self._write(
+            "check",
+            rule="tip_clearance_planned",
+            passed=passed,
+            value=clearance[k],
+            limit=-limit,
+            unit="m",
+            detail=f"the planned tool tip against the head at its measured pose, worst at sample {k}",
+        )
+        if not passed:
+            raise _Abort(
+                f"at the head's measured pose the planned tool tip goes {-clearance[k] * 1000:.1f} mm into the head "
+                f"at sample {k} (the watchdog allows {limit * 1000:g} mm); re-plan from the new head pose (nothing "
+                "moved)"
+            )
 
     def _apply_limits(self, checked: CheckedTrajectory) -> None:
         limits = self.config.limits

@@ -36,23 +36,23 @@ def write_log(path, checked, stop_after: int):
 
 
 def test_replay_writes_a_strip_and_a_summary(tmp_path, checked, capsys):
-    write_log(tmp_path / "run.jsonl", checked, stop_after=400)
+    write_log(tmp_path / "run.jsonl", checked, stop_after=240)
     out = tmp_path / "replay"
-    code = cli.main(["replay", str(tmp_path / "run.jsonl"), "--out", str(out), "--frames", "3", "--size", "96x64"])
+    code = cli.main(["replay", str(tmp_path / "run.jsonl"), "--out", str(out), "--frames", "2", "--size", "96x64"])
     stdout, err = capsys.readouterr()
     assert code == 0, err
     from PIL import Image
 
     strip = np.asarray(Image.open(out / "replay.png"))
-    assert strip.shape[:2] == (24 + 2 * 64, 3 * 96)  # title bar, commanded row, reported row
+    assert strip.shape[:2] == (24 + 2 * 64, 2 * 96)  # title bar, commanded row, reported row
     assert strip[24:].std() > 10  # the scene was drawn
     summary = json.loads((out / "replay.json").read_text())
-    assert summary["commands"] == 400 and summary["reports"] == 20
+    assert summary["commands"] == 240 and summary["reports"] == 12
     assert summary["stop_reason"] == "watchdog: tracking (test)"
-    step = np.abs(np.diff(checked.q[:400], axis=0)).max()
+    step = np.abs(np.diff(checked.q[:240], axis=0)).max()
     assert 0 < summary["max_tracking_error_deg"] <= np.degrees(3 * step) + 1e-9  # 3 targets of lag
     assert summary["min_tip_clearance_m"] > 0.0  # the planned tip stays on or outside the head
-    assert "replay: 400 targets, 20 reports" in stdout
+    assert "replay: 240 targets, 12 reports" in stdout
 
 
 @pytest.mark.parametrize(

@@ -276,3 +276,21 @@ def test_xarm_run_log_says_why_when_the_arm_cannot_be_reached(checked, tmp_path)
     record = read_run_log(tmp_path / "run.jsonl")
     assert record.stop["completed"] is False and "cannot connect to the controller at 192.0.2.1" in record.stop_reason
     assert record.plan is not None and len(record.command_q) == 0
+
+
+def test_xarm_refuses_a_plan_that_would_enter_the_head_at_its_measured_pose(checked):
+    """The head moved 8 mm toward the tool (under the monitor's 10 mm): the old plan would go 8 mm deep."""
+    from hairbot.head import default_head
+    from hairbot.robot.head_pose import HeadMonitor
+    from hairbot.robot.model import default_robot
+
+    robot = default_robot()
+    axis = checked.tool_axis_head[checked.segment("stroke")].mean(axis=0)
+    shift = np.eye(4)
+    shift[:3, 3] = 0.008 * axis / np.linalg.norm(axis)  # head frame: toward the flange
+    T_measured = robot.T_base_head @ shift
+    ex, fake, _ = make_executor(checked)
+    ex.head_monitor = HeadMonitor(lambda: T_measured, robot.T_base_head, default_head(), max_shift_m=0.01)
+    result = ex.execute(checked)
+    assert not result.completed and result.samples_sent == 0 and fake.calls == []  # nothing reached the arm
+    assert "the planned tool tip goes" in result.aborted_reason and "mm into the head" in result.aborted_reason

@@ -17,7 +17,6 @@ from hairbot.executors.watchdog import Report, Watchdog, WatchdogConfig
 from hairbot.head import default_head
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.controller_sim.controller import ERROR_COLLISION, STATE_STOPPED
-from hairbot.robot.head_pose import HeadMonitor
 from hairbot.robot.model import default_robot
 from tests.executors.test_controller_sim import TIME_SCALE, checked, sim_server  # noqa: F401  (fixtures)
 
@@ -67,20 +66,18 @@ def test_a_stalled_report_stream_trips(sim_server, checked):  # noqa: F811
     assert_stopped_and_disabled(controller)
 
 
-def test_the_tool_tip_inside_the_moved_head_trips(sim_server, checked):  # noqa: F811
-    """The head moved 8 mm toward the tool (under the monitor's 10 mm): the stroke now goes 8 mm deep."""
-    robot = default_robot()
+def test_the_tool_tip_inside_the_head_trips(sim_server, checked):  # noqa: F811
+    """Mid-stroke the shoulder (joint2) jams: the wrist moves on, and the tool tip goes into the scalp before the
+    joint is far enough off its commanded range for the tracking rule."""
+    controller = sim_server.controller
     stroke = checked.segment("stroke")
-    axis = checked.tool_axis_head[stroke].mean(axis=0)
-    shift = np.eye(4)
-    shift[:3, 3] = 0.008 * axis / np.linalg.norm(axis)  # head frame: toward the flange
-    T_base_head = robot.T_base_head @ shift
-    monitor = HeadMonitor(lambda: T_base_head, robot.T_base_head, default_head(), max_shift_m=0.01)
-    result = executor(head_monitor=monitor).execute(checked)
+    controller.after_servo_commands(stroke.start + 60, lambda: controller.stick_joint(1))
+    result = executor(scale=2.0).execute(checked)  # 2x: 400 targets at 4x can fall behind on a shared host
     trip = result.data["watchdog_trip"]
     assert not result.completed and trip.rule == "tip_clearance", result.aborted_reason
-    assert trip.value < -0.003 and stroke.start - 60 < result.samples_sent < stroke.stop
-    assert_stopped_and_disabled(sim_server.controller)
+    assert trip.value < -0.003 and stroke.start + 60 < result.samples_sent < stroke.stop
+    assert "mm inside the head model" in result.aborted_reason
+    assert_stopped_and_disabled(controller)
 
 
 def test_ctrl_c_mid_stroke_stops_disables_and_re_raises(sim_server, checked, tmp_path):  # noqa: F811
@@ -134,7 +131,8 @@ def test_controller_limits_are_set_read_back_and_a_mismatch_refuses(sim_server, 
 
 def test_the_streamed_targets_never_exceed_the_checked_limits(sim_server, checked, tmp_path):  # noqa: F811
     log = RunLog(tmp_path / "run.jsonl")
-    result = executor(scale=2.0, run_log=log).execute(checked)  # the whole stroke: 2x, for a shared test host
+    result = executor(scale=1.0, run_log=log).execute(checked)  # the whole stroke, in real time (a shared host
+    # cannot stream faster than real time for 8 s without falling behind)
     log.close()
     assert result.completed, result.aborted_reason
     received = np.array([q for _, q in sim_server.controller.events.servo_targets])  # float32 on the wire
