@@ -11,9 +11,10 @@ Every line has `t` (seconds since the log was opened, on the executor's clock) a
     command      a streamed joint target: k (sample index), q [6] rad
     state        what the arm said: q [6] rad, error, warn, state; source "report" (a report packet) or
                  "poll" (the executor's own get_servo_angle read)
-    check        a check made while running: rule, passed, value, limit, unit, detail. Rules: start_offset,
-                 controller_limits, head_motion, and per report `watchdog` (value: tracking error rad;
-                 tip_clearance_m, report_age_s) or a watchdog rule that tripped
+    check        a check made while running: rule, passed, value, limit, unit, detail. Rules: head_motion,
+                 tip_clearance_planned, controller_limits, start_offset, controller_error, a watchdog rule
+                 that tripped, and `watchdog` once per report the watchdog evaluated (value: the tracking
+                 error, rad; report_time s; tip_clearance_m)
     stop         why the run ended: completed, reason ("" if completed), samples_sent, recovered_to_safe_pose,
                  trip (the watchdog's, or null)
 
