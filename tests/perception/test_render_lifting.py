@@ -135,3 +135,18 @@ def test_state_from_points_and_too_few_views(rendered):
     assert state.occupancy.sum() > 10
     with pytest.raises(PerceptionError, match="at least 2 usable views"):
         lift([views[0].view], maps[:1])
+
+
+def test_views_that_see_through_the_points_reject_them(rendered):
+    """Two views that see a wall 1 m away where the lines should be: free space contradicts every point."""
+    views, _ = rendered
+    maps = [OrientationMap(angle=r.angle, confidence=r.view.mask.astype(np.float32)) for r in views]
+    base = lift([r.view for r in views], maps, LiftConfig(stride=1)).counts
+    assert base["free_space"] == 0
+    walls, wall_maps = [], []
+    for r, m in zip(views[:2], maps[:2]):
+        v = r.view
+        walls.append(v.__class__(**{**v.__dict__, "name": v.name + "_wall", "depth": np.ones_like(v.depth)}))
+        wall_maps.append(m)
+    counts = lift([*(r.view for r in views), *walls], [*maps, *wall_maps], LiftConfig(stride=1)).counts
+    assert counts["free_space"] > 0.5 * base["kept"]
