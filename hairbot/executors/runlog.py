@@ -9,8 +9,8 @@ Every line has `t` (seconds since the log was opened, on the executor's clock) a
                  rows: rule, passed, value, limit, unit, bound, sample, detail), passed
     call         an SDK call other than the stream: name, args, code (its return code; null if it raised)
     command      a streamed joint target: k (sample index), q [6] rad
-    state        what the arm said: q [6] rad, error, warn, state; source "report" (a report packet) or
-                 "poll" (the executor's own get_servo_angle read)
+    state        what the arm said: q [6] rad, error, warn, state; source "report" (a report packet), "poll"
+                 (the watchdog's get_servo_angle while streaming) or "read" (the measured start)
     check        a check made while running: rule, passed, value, limit, unit, detail. Rules: head_motion,
                  tip_clearance_planned, controller_limits, start_offset, controller_error, a watchdog rule
                  that tripped, and `watchdog` once per report the watchdog evaluated (value: the tracking
@@ -140,6 +140,7 @@ class RunRecord:
     state_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     state_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     state_error: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    state_source: list = field(default_factory=list)  # [R] "report" | "poll" | "read"
 
     @property
     def stop_reason(self) -> str:
@@ -178,7 +179,9 @@ def read_run_log(path: str | Path) -> RunRecord:
             if kind == "command":
                 commands.append((float(line["t"]), int(line["k"]), [float(v) for v in line["q"]]))
             elif kind == "state":
-                states.append((float(line["t"]), [float(v) for v in line["q"]], int(line.get("error") or 0)))
+                states.append(
+                    (float(line["t"]), [float(v) for v in line["q"]], int(line.get("error") or 0), line.get("source"))
+                )
             elif kind == "config":
                 record.config = line
             elif kind == "calibration":
@@ -205,4 +208,5 @@ def read_run_log(path: str | Path) -> RunRecord:
         record.state_t = np.array([s[0] for s in states])
         record.state_q = np.array([s[1] for s in states], dtype=np.float64).reshape(-1, 6)
         record.state_error = np.array([s[2] for s in states], dtype=int)
+        record.state_source = [s[3] or "report" for s in states]
     return record

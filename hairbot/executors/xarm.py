@@ -235,6 +235,7 @@ class XArmExecutor(Executor):
         angles = np.asarray(angles, dtype=np.float64)[: uf850.NUM_JOINTS]
         if angles.shape != (uf850.NUM_JOINTS,) or not np.isfinite(angles).all():
             raise ExecutionError(f"xarm: expected 6 finite joint angles from get_servo_angle, got {angles!r}")
+        self._write("state", q=angles, error=0, warn=0, state=0, source="read")
         return angles
 
     # -- execution ---------------------------------------------------------------------------------------------

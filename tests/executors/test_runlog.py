@@ -32,6 +32,7 @@ def test_run_log_round_trip(tmp_path):
     np.testing.assert_allclose(record.command_t, [0.0, 0.01, 0.02])
     np.testing.assert_allclose(record.command_q[2], np.full(6, 0.2))
     np.testing.assert_allclose(record.state_q, [np.arange(6.0)])
+    assert record.state_source == ["report"]  # (a line without a source: a report packet)
     assert record.calibration[0]["T_flange_camera"] == np.eye(4).tolist() and record.stop_reason == "completed"
     assert record.header["ip"] == "192.0.2.1" and record.checks[0]["passed"] is True
 
