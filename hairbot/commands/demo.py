@@ -39,6 +39,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the messing strokes and the MPPI noise")
     p.add_argument("--device", default="cpu", help="Warp device: cpu | cuda:0")
     p.add_argument(
+        "--planner",
+        default="mppi",
+        help="mppi (the model-based planner; the default) | rule_based (the paper's baseline: orientation "
+        "differences, no model)",
+    )
+    p.add_argument(
+        "--guided",
+        type=int,
+        default=0,
+        help="MPPI samples per step seeded by the rule-based planner's candidates (default 0: plain MPPI)",
+    )
+    p.add_argument(
         "--dynamics",
         default="simulator",
         help="the planner's model: simulator (the strand solver; the default until the learned cpu-small "
@@ -65,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.case not in CASES:
         raise ConfigError(f"--case {args.case!r}: expected one of {', '.join(CASES)}")
+    if args.planner not in ("mppi", "rule_based"):
+        raise ConfigError(f"--planner {args.planner!r}: expected mppi or rule_based")
     if args.dynamics not in DYNAMICS:
         raise ConfigError(f"--dynamics {args.dynamics!r}: expected one of {', '.join(DYNAMICS)}")
     if args.gravity not in (None, *GRAVITY):
@@ -73,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     check_count(args.strands, "--strands", 1)
     check_count(args.vertices, "--vertices", 2)
     check_count(args.samples, "--samples", 1)
+    check_count(args.guided, "--guided", 0)
     check_output_dir(args.out)
     from hairbot.hair.styles import STYLE_NAMES
 
@@ -87,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
         case=args.case,
         seed=args.seed,
         device=args.device,
+        method=args.planner,
+        guided=args.guided,
         dynamics=args.dynamics,
         steps=args.steps,
         strands=args.strands,

@@ -54,8 +54,12 @@ class ClosedLoopDemoConfig:
     seed: int = 0
     device: str = "cpu"
     """Warp device of the scene and the simulator dynamics."""
+    method: str = "mppi"
+    """The planner: mppi | rule_based (`EpisodeConfig.method`)."""
+    guided: int = 0
+    """MPPI samples seeded by the rule-based planner's candidates (`EpisodeConfig.guided`)."""
     dynamics: str = "simulator"
-    """simulator | identity."""
+    """simulator | identity (MPPI's model)."""
     gravity: str = EpisodeConfig.gravity_mode
     """The hair's gravity: "always" (the paper's, the hairstyle settled under it first) | "off"
     (`EpisodeConfig.gravity_mode`)."""
@@ -82,6 +86,8 @@ class ClosedLoopDemoConfig:
             strands=self.strands,
             vertices=self.vertices,
             device=self.device,
+            method=self.method,
+            guided=self.guided,
             dynamics=self.dynamics,
             gravity_mode=self.gravity,
             max_steps=self.steps,
@@ -114,7 +120,7 @@ def run_closed_loop_demo(cfg: ClosedLoopDemoConfig, out: Path) -> dict:
     (out / "episode.json").write_text(json.dumps(document, indent=1))
     save_png(out / "episode.png", episode_image(result))
     save_png(out / "error.png", error_image(result.relative_error, result.threshold, _title(result)))
-    keep = ("style", "case", "seed", "dynamics", "threshold", "success", "stopped", "steps", "relative_error")
+    keep = ("style", "case", "seed", "method", "dynamics", "threshold", "success", "stopped", "steps", "relative_error")
     summary = {k: document[k] for k in keep}
     summary.update(
         final_relative_error=document["final_relative_error"],
@@ -131,9 +137,13 @@ def _title(result: EpisodeResult) -> str:
     c = result.config
     verdict = "success" if result.success else "no success"
     return (
-        f"hairbot demo: {c.style}, {c.case} case, {c.dynamics} dynamics, {len(result.steps)} step(s): relative "
+        f"hairbot demo: {c.style}, {c.case} case, {_planner_label(c)}, {len(result.steps)} step(s): relative "
         f"error {result.relative_error[-1]:.3f} ({verdict}, threshold {result.threshold:.2f})"
     )
+
+
+def _planner_label(c: EpisodeConfig) -> str:
+    return "rule-based planner" if c.method == "rule_based" else f"MPPI, {c.dynamics} dynamics"
 
 
 # ------------------------------------------------------------------------------------------------ pictures

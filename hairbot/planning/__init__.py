@@ -1,7 +1,7 @@
 """MPPI planning of combing strokes (paper: "Model-based Robot Hair Styling System"): the stroke action space
 with its robot feasibility check, the MPPI optimiser, the strand-level cost and the `Planner` that joins them
-with a dynamics model, and the closed-loop episode (`episode`; its cases in `cases`). Names load their modules
-on first use."""
+with a dynamics model, the rule-based baseline (`rule_based`), and the closed-loop episode (`episode`; its
+cases in `cases`). Names load their modules on first use."""
 
 from __future__ import annotations
 
@@ -28,6 +28,8 @@ _WHERE = {
     "PlannerConfig": ".planner",
     "PlanResult": ".planner",
     "PlanningError": ".planner",
+    "RuleBasedConfig": ".rule_based",
+    "RuleBasedPlanner": ".rule_based",
 }
 
 __all__ = list(_WHERE)

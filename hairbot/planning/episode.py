@@ -45,6 +45,7 @@ import numpy as np
 from hairbot.errors import HairbotError, SafetyViolation, UnreachablePose, require
 from hairbot.planning.cases import CASES, MessCase, mess_case
 from hairbot.planning.planner import Planner, PlannerConfig, PlanningError, PlanResult
+from hairbot.planning.rule_based import RuleBasedConfig, RuleBasedPlanner
 from hairbot.planning.settle import SETTLE_S, settle_strands
 from hairbot.sim.config import GravityMode, SimConfig
 from hairbot.state.grid import GridConfig, HairState
@@ -56,6 +57,7 @@ if TYPE_CHECKING:
     from hairbot.executors.base import ExecutionResult
 
 DynamicsName = Literal["simulator", "identity"]
+MethodName = Literal["mppi", "rule_based"]
 MESS_ATTEMPTS = 20
 """Sampled messing strokes tried per case stroke before giving up (a stroke the sampler checked from the home
 pose may be infeasible from where the arm stands)."""
@@ -96,6 +98,12 @@ class EpisodeConfig:
     settle_s_gravity: float = SETTLE_S
     """With gravity "always": the longest the hairstyle settles under gravity before the episode, simulated s
     (it stops once every particle is slower than 1 mm/s); 0: no settling (the procedural shape is the goal)."""
+    method: MethodName = "mppi"
+    """The planner: "mppi" (`Planner`, over `dynamics`) or "rule_based" (`RuleBasedPlanner`, the paper's
+    baseline: orientation differences, no model; `dynamics` and `replans` unused)."""
+    guided: int = 0
+    """MPPI: samples of each plan's first iteration replaced by the rule-based planner's best candidate
+    strokes (ours: the orientation difference map points MPPI at the messed regions; 0: plain MPPI)."""
     dynamics: DynamicsName = "simulator"
     """The planner's model: the strand simulator (exact; slow) or identity (the no-model floor)."""
     max_steps: int = 15
@@ -124,6 +132,13 @@ class EpisodeConfig:
         need(isinstance(self.seed, int), "seed", "an int")
         need(isinstance(self.strands, int) and self.strands >= 1, "strands", "an int >= 1")
         need(isinstance(self.vertices, int) and self.vertices >= 2, "vertices", "an int >= 2")
+        need(self.method in ("mppi", "rule_based"), "method", "'mppi' or 'rule_based'")
+        lead = 1 if self.planner.mppi.include_mean else 0
+        need(
+            isinstance(self.guided, int) and 0 <= self.guided <= self.planner.mppi.num_samples - lead,
+            "guided",
+            f"an int in [0, {self.planner.mppi.num_samples - lead}] (MPPI's samples less the mean)",
+        )
         need(self.dynamics in ("simulator", "identity"), "dynamics", "'simulator' or 'identity'")
         need(isinstance(self.max_steps, int) and self.max_steps >= 1, "max_steps", "an int >= 1")
         need(
@@ -185,6 +200,8 @@ class EpisodeConfig:
             "preset": self.preset,
             "gravity_mode": self.sim_config().gravity_mode,
             "device": self.device,
+            "method": self.method,
+            "guided": self.guided,
             "dynamics": self.dynamics,
             "max_steps": self.max_steps,
             "threshold": self.success_threshold,
@@ -268,6 +285,7 @@ class EpisodeResult:
             "style": self.config.style,
             "case": self.config.case,
             "seed": self.config.seed,
+            "method": self.config.method,
             "dynamics": self.config.dynamics,
             "threshold": self.threshold,
             "success": self.success,
@@ -282,7 +300,7 @@ class EpisodeResult:
             "plans": [
                 {
                     "params": dict(zip(PARAMETERS, map(float, s.plan.params))),
-                    "predicted_cost_m": s.plan.cost,
+                    "predicted_cost_m": s.plan.cost if math.isfinite(s.plan.cost) else None,  # None: no model
                     "objective_m": s.plan.objective,
                     "trajectory_s": float(s.plan.trajectory.t[-1]),
                     "checks_passed": bool(s.plan.trajectory.passed),
@@ -322,8 +340,12 @@ class Episode:
             )
             self.scene.set_hair_positions(self.goal_strands)
         self.goal = self.observe(self.goal_strands)
-        planner_cfg = replace(cfg.planner, mppi=replace(cfg.planner.mppi, seed=cfg.seed))
-        self.planner = Planner(self._dynamics(), self.goal, planner_cfg, q_start=self.scene.arm_qpos)
+        self.planner = self._planner()
+        self.guide = None
+        """With `guided`: the rule-based planner whose candidates seed MPPI's samples."""
+        if cfg.method == "mppi" and cfg.guided:
+            rule = RuleBasedConfig(seed=cfg.seed, actions=cfg.planner.actions, robot=cfg.planner.robot)
+            self.guide = RuleBasedPlanner(self.goal, rule, cost=cfg.planner.cost)
         self.mess_strokes: list[Stroke] = []
         self.steps: list[EpisodeStep] = []
         self.initial_strands: np.ndarray | None = None
@@ -334,6 +356,22 @@ class Episode:
         self.stopped = ""
         self.mess_wall_s = 0.0
         self.loop_wall_s = 0.0
+
+    def _planner(self) -> Planner | RuleBasedPlanner:
+        cfg = self.config
+        if cfg.method == "rule_based":
+            rule = RuleBasedConfig(seed=cfg.seed, actions=cfg.planner.actions, robot=cfg.planner.robot)
+            return RuleBasedPlanner(self.goal, rule, q_start=self.scene.arm_qpos, cost=cfg.planner.cost)
+        planner_cfg = replace(cfg.planner, mppi=replace(cfg.planner.mppi, seed=cfg.seed))
+        return Planner(self._dynamics(), self.goal, planner_cfg, q_start=self.scene.arm_qpos)
+
+    def _proposals(self) -> np.ndarray | None:
+        """[M, 7] the guide's best candidate strokes for the current state (M <= `guided`), or None."""
+        try:
+            ranked = self.guide.candidates(self.state)
+        except PlanningError:
+            return None
+        return np.stack([params for params, _ in ranked[: self.config.guided]]) if ranked else None
 
     def _dynamics(self):
         from hairbot.dynamics.protocol import IdentityDynamics
@@ -437,9 +475,12 @@ class Episode:
         strands = self.scene.hair_positions()
         now = self.costs[-1]
         plan = None
-        for _ in range(self.config.replans + 1):
+        for _ in range(1 if self.config.method == "rule_based" else self.config.replans + 1):
             try:
-                candidate = self.planner.plan(self.state, strands)
+                if self.guide is None:
+                    candidate = self.planner.plan(self.state, strands)
+                else:
+                    candidate = self.planner.plan(self.state, strands, proposals=self._proposals())
             except PlanningError as exc:
                 if plan is None:
                     self.stopped = f"no feasible stroke: {exc}"

@@ -144,16 +144,23 @@ class Planner:
         self.mppi.reset()
 
     # ------------------------------------------------------------------------------------------- plan
-    def plan(self, state: HairState, strands: np.ndarray | None = None) -> PlanResult:
+    def plan(
+        self, state: HairState, strands: np.ndarray | None = None, proposals: np.ndarray | None = None
+    ) -> PlanResult:
         """The next stroke from `state` (unbatched, on the model's grid; strands [S, N, 3] m head frame for a
-        model that simulates them). Raises PlanningError when no sampled stroke passes the robot checks."""
+        model that simulates them). proposals [M, D]: first actions to try among the first iteration's samples
+        (they replace its last M samples' first step, clipped into the bounds; M below the sample count less
+        the mean), e.g. `RuleBasedPlanner.candidates`. Raises PlanningError when no sampled stroke passes the
+        robot checks."""
         start = time.perf_counter()
         state, strands = self._check_inputs(state, strands)
         cfg = self.config.mppi
         best: dict | None = None
         history = []
-        for _ in range(cfg.iterations):
+        for iteration in range(cfg.iterations):
             samples, accepted = self.mppi.sample(self._accept)
+            if iteration == 0 and proposals is not None and len(proposals):
+                samples, accepted = self._with_proposals(samples, accepted, proposals)
             objective, first = self._evaluate(state, strands, samples, accepted)
             feasible = lambda k, u=samples: self._trajectory(u[k]) is not None  # noqa: E731
             objective = lazy_confirm(objective, feasible, cfg.temperature, cfg.weight_tolerance)
@@ -206,6 +213,23 @@ class Planner:
             if strands.ndim != 3 or strands.shape[-1] != 3:
                 raise ConfigError(f"Planner.plan: expected strands [S, N, 3], got shape {strands.shape}")
         return state.to_torch(self.dynamics.device), strands
+
+    def _with_proposals(
+        self, samples: torch.Tensor, accepted: torch.Tensor, proposals: np.ndarray
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """samples [K, H, D] with the last M first actions replaced by proposals [M, D] (clipped), re-checked."""
+        p = torch.as_tensor(np.asarray(proposals, dtype=np.float64), dtype=samples.dtype)
+        lead = 1 if self.config.mppi.include_mean else 0
+        if p.ndim != 2 or p.shape[1] != samples.shape[-1] or len(p) > len(samples) - lead:
+            raise ConfigError(
+                f"Planner.plan: expected proposals [M <= {len(samples) - lead}, {samples.shape[-1]}], got "
+                f"{tuple(p.shape)}"
+            )
+        samples, accepted = samples.clone(), torch.as_tensor(accepted, dtype=torch.bool).clone()
+        m = len(p)
+        samples[-m:, 0] = self.mppi.clip(p[:, None].expand(-1, samples.shape[1], -1))[:, 0]
+        accepted[-m:] = torch.as_tensor(self._accept(samples[-m:]), dtype=torch.bool)
+        return samples, accepted
 
     def _accept(self, samples: torch.Tensor) -> np.ndarray:
         """[M, H, D] -> [M] bool: every step's comb path over the allowed regions (the cheap check)."""
