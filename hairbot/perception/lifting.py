@@ -20,7 +20,7 @@ estimation, without their strand growing (the state is a voxel grid, not strands
    the line's depth component is not observed), and at most `max_free_space` of its observations contradict it.
 5. State: the kept points are voxelized with `hairbot.state.voxelize_points` (structure-tensor orientation).
 
-All in numpy, float64; per view pair the work is one projection of the points.
+All in numpy, float64, in chunks of `_CHUNK` points; per view the work is one projection of the points.
 """
 
 from __future__ import annotations
@@ -161,23 +161,10 @@ def lift(views: Sequence[View], orientations: Sequence[OrientationMap], config: 
     source = np.concatenate(source_all) if source_all else np.zeros(0, int)
     counts = {"candidates": int(len(xyz))}
 
-    count = len(xyz)
-    normals = np.zeros((len(prepared), count, 3))
-    weights = np.zeros((len(prepared), count))
-    contradict = np.zeros(count, int)
-    for j, p in enumerate(prepared):
-        normals[j], weights[j], bad = _observe(p, xyz, config.depth_tolerance_m)
-        contradict += bad
-    seen = weights > 0  # [V, P]
-    tangent = np.zeros((count, 3))
-    spread = np.zeros(count)
-    for _ in range(config.refits + 1):
-        tangent, spread = _fit(normals, np.where(seen, weights, 0.0))
-        miss = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("vpk,pk->vp", normals, tangent)), 0, 1)))
-        seen = seen & (miss <= config.max_residual_deg)
-    tangent, spread = _fit(normals, np.where(seen, weights, 0.0))
-    miss = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("vpk,pk->vp", normals, tangent)), 0, 1)))
-    n_seen = seen.sum(0)
+    fits = [_fit_points(prepared, xyz[lo : lo + _CHUNK], config) for lo in range(0, len(xyz), _CHUNK)]
+    tangent, n_seen, spread, contradict, rms = (
+        np.concatenate([f[k] for f in fits]) if fits else np.zeros((0, 3) if k == 0 else 0) for k in range(5)
+    )
     enough = n_seen >= config.min_views
     conditioned = spread >= config.min_spread
     free = contradict <= config.max_free_space * (n_seen + contradict)
@@ -188,15 +175,40 @@ def lift(views: Sequence[View], orientations: Sequence[OrientationMap], config: 
         free_space=int((enough & conditioned & ~free).sum()),
         kept=int(keep.sum()),
     )
-    rms = np.sqrt((np.where(seen, miss, 0.0) ** 2).sum(0) / np.maximum(n_seen, 1))
     points = OrientedPoints(
         xyz=xyz[keep].astype(np.float32),
         dirs=tangent[keep].astype(np.float32),
-        views=n_seen[keep],
+        views=n_seen[keep].astype(np.int64),
         residual_deg=rms[keep].astype(np.float32),
         source=source[keep],
     )
     return LiftResult(points=points, counts=counts)
+
+
+_CHUNK = 16_384
+"""Points lifted together (the observation arrays are [views, chunk, 3] float64)."""
+
+
+def _fit_points(prepared: list[_Prepared], xyz: np.ndarray, config: LiftConfig) -> tuple[np.ndarray, ...]:
+    """Observe points [P, 3] in every view, fit their lines, reject outlier views. -> (tangent [P, 3], views
+    seeing [P], spread [P], contradictions [P], rms residual [P] degrees)."""
+    count = len(xyz)
+    normals = np.zeros((len(prepared), count, 3))
+    weights = np.zeros((len(prepared), count))
+    contradict = np.zeros(count, int)
+    for j, p in enumerate(prepared):
+        normals[j], weights[j], bad = _observe(p, xyz, config.depth_tolerance_m)
+        contradict += bad
+    seen = weights > 0  # [V, P]
+    for _ in range(config.refits + 1):
+        tangent, spread = _fit(normals, np.where(seen, weights, 0.0))
+        miss = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("vpk,pk->vp", normals, tangent)), 0, 1)))
+        seen = seen & (miss <= config.max_residual_deg)
+    tangent, spread = _fit(normals, np.where(seen, weights, 0.0))
+    miss = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("vpk,pk->vp", normals, tangent)), 0, 1)))
+    n_seen = seen.sum(0)
+    rms = np.sqrt((np.where(seen, miss, 0.0) ** 2).sum(0) / np.maximum(n_seen, 1))
+    return tangent, n_seen, spread, contradict, rms
 
 
 def _observe(p: _Prepared, xyz: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
