@@ -49,8 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=("opencv", "torch"), default="opencv", help="orientation filtering")
     p.add_argument("--device", default="cpu", help="torch device of --backend torch (cpu | cuda:0)")
     p.add_argument("--no-images", action="store_true", help="do not write the per-view PNGs")
-    p.add_argument("--from", dest="source", type=Path, help="estimate from this capture folder (views.json)")
-    p.add_argument("--save-views", type=Path, help="also write the rendered views as a capture folder here")
+    p.add_argument("--from", dest="source", type=Path, metavar="DIR", help="estimate from a capture folder")
+    p.add_argument("--save-views", type=Path, metavar="DIR", help="also save the rendered views as a capture folder")
     p.set_defaults(func=run)
 
 
