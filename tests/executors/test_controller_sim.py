@@ -60,6 +60,9 @@ def scaled_executor(**config) -> XArmExecutor:
     from hairbot.executors.watchdog import WatchdogConfig
 
     config.setdefault("watchdog", WatchdogConfig(poll_every=4 * int(TIME_SCALE)))
+    # At 4x a target is due every 2.5 ms of wall time: catching up after a hiccup of the shared host at no more
+    # than twice the rate (the default) would never succeed; the rule itself is tested with a fake clock.
+    config.setdefault("min_send_interval_fraction", 0.0)
     return XArmExecutor(
         XArmConfig(ip="127.0.0.1", settle_s=0.05, max_lateness_s=1.0, **config),  # 250 ms: the host is shared
         clock=lambda: time.perf_counter() * TIME_SCALE,

@@ -28,6 +28,8 @@ def executor(scale: float = TIME_SCALE, **kwargs) -> XArmExecutor:
     (the same number of reads per wall-clock second; see test_controller_sim.scaled_executor)."""
     config = {"ip": "127.0.0.1", "settle_s": 0.05, "max_lateness_s": 1.0, **kwargs.pop("config", {})}
     config.setdefault("watchdog", WatchdogConfig(poll_every=int(4 * scale)))
+    if scale > 1:  # no catch-up limit when sped up (see test_controller_sim.scaled_executor)
+        config.setdefault("min_send_interval_fraction", 0.0)
     return XArmExecutor(
         XArmConfig(**config),
         clock=lambda: time.perf_counter() * scale,
