@@ -122,6 +122,14 @@ class RunLog:
         self.close()
 
 
+def write_plan(log: RunLog, checked) -> None:
+    """A `plan` line for a `hairbot.robot.plan.CheckedTrajectory`: rate, samples, segments, safety checks."""
+    tr = checked.trajectory
+    segments = [{"label": s.label, "start": s.start, "stop": s.stop} for s in tr.segments]
+    checks = [c.to_json() for c in checked.report.checks]
+    log.write("plan", rate_hz=tr.rate_hz, t=tr.t, q=tr.q, segments=segments, checks=checks, passed=checked.passed)
+
+
 @dataclass
 class RunRecord:
     """A run log read back. Arrays: command_t [K] s, command_k [K], command_q [K, 6] rad; state_t [R] s,

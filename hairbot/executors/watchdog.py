@@ -250,6 +250,30 @@ class Watchdog:
         """Signed distance of the tool tip (FK of q [6] rad) to the head model surface, m (< 0: inside)."""
         return float(tip_clearances(q[None], self.head, np.linalg.inv(self.T_head_base), self.T_flange_tip)[0])
 
+    def write_evaluations(self, write) -> None:
+        """One `watchdog` check line per evaluated report (`write(kind, **fields)`: the run log's writer)."""
+        for time_s, error, clearance in self.stats.evaluations:
+            write(
+                "check",
+                rule="watchdog",
+                passed=True,
+                value=error,
+                limit=self.config.max_tracking_error_rad,
+                unit="rad",
+                detail="tracking error at a report",
+                report_time=time_s,
+                tip_clearance_m=clearance,
+            )
+
+    def summary(self) -> str:
+        """One line: reports seen, worst tracking error, longest report gap, closest tool tip."""
+        st = self.stats
+        return (
+            f"watchdog: {st.reports} reports, max tracking error {math.degrees(st.max_tracking_error_rad):.2f} deg, "
+            f"max report gap {st.max_report_gap_s * 1000:.0f} ms, "
+            f"min tip clearance {st.min_tip_clearance_m * 1000:.1f} mm"
+        )
+
 
 def tip_clearances(q: np.ndarray, head: HeadModel, T_base_head: np.ndarray, T_flange_tip: np.ndarray) -> np.ndarray:
     """Signed distance of the tool tip to the head model at T_base_head for joint samples q [T, 6] rad -> [T] m

@@ -71,8 +71,9 @@ from hairbot.executors.controller_limits import (
     apply_controller_limits,
     check_trajectory_against_caps,
 )
-from hairbot.executors.runlog import RunLog
-from hairbot.executors.watchdog import Report, Watchdog, WatchdogTrip, tip_clearances
+from hairbot.executors.preflight import Refusal, check_head, check_planned_tip, check_start
+from hairbot.executors.runlog import RunLog, write_plan
+from hairbot.executors.watchdog import Report, Watchdog, WatchdogTrip
 from hairbot.executors.xarm_config import POSITION_MODE, SERVO_MODE, XArmConfig
 from hairbot.executors.xarm_reports import ReportFeed, ReportFeedError
 from hairbot.executors.xarm_sdk import (  # noqa: F401  (API_CODES, SDK_LOGGER, quiet_sdk: importable from here)
@@ -86,11 +87,7 @@ from hairbot.executors.xarm_sdk import (  # noqa: F401  (API_CODES, SDK_LOGGER, 
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.plan import CheckedTrajectory
 
-
-class _Abort(Exception):
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
+_Abort = Refusal  # a failed call or check: its `reason` is the run's aborted_reason
 
 
 class _Trip(Exception):
@@ -332,10 +329,8 @@ class XArmExecutor(Executor):
 
     def _write_plan(self, checked: CheckedTrajectory) -> None:
         """The trajectory about to run (after a re-plan, the new one)."""
-        tr = checked.trajectory
-        segments = [{"label": s.label, "start": s.start, "stop": s.stop} for s in tr.segments]
-        checks = [c.to_json() for c in checked.report.checks]
-        self._write("plan", rate_hz=tr.rate_hz, t=tr.t, q=tr.q, segments=segments, checks=checks, passed=checked.passed)
+        if self.run_log is not None:
+            write_plan(self.run_log, checked)
 
     def _write_run_stop(self, result: ExecutionResult, trip: WatchdogTrip | None) -> None:
         if self.run_log is None:
@@ -351,57 +346,16 @@ class XArmExecutor(Executor):
         self.run_log.flush()
 
     def _check_head(self, checked: CheckedTrajectory) -> CheckedTrajectory:
-        """Before moving: has the head moved since planning? Re-plan through `replan`, or refuse."""
+        """Before moving: the head re-measured (re-plan or refuse if it moved), the plan's tip against it."""
         if self.head_monitor is None:
             return checked
-        motion = self.head_monitor.check()
-        self.T_base_head = np.asarray(motion.T_base_head, dtype=np.float64)
-        self._write(
-            "check",
-            rule="head_motion",
-            passed=not motion.moved,
-            value=motion.shift_m,
-            limit=motion.limit_m,
-            unit="m",
-            detail=motion.reason,
-            angle_deg=motion.angle_deg,
-            T_base_head=self.T_base_head,
+        checked, self.T_base_head, replanned = check_head(
+            self.head_monitor, self.replan, checked, self.validate, self._write
         )
-        if motion.moved:
-            replanned = self.replan(checked, motion) if self.replan is not None else None
-            if replanned is None:
-                raise _Abort(f"{motion.reason}; re-plan from the new head pose (nothing moved)")
-            self.log.append(f"re-planned: {motion.reason}")
-            self.validate(replanned)
-            checked = replanned
-        self._check_plan_against_head(checked)
+        if replanned:
+            self.log.append(f"re-planned: {replanned}")
+        check_planned_tip(checked, self.T_base_head, self.config.watchdog.max_tip_penetration_m, self._write)
         return checked
-
-    def _check_plan_against_head(self, checked: CheckedTrajectory) -> None:
-        """The trajectory's tool tip against the head at its measured pose: refuse before moving if it would go
-        deeper than the watchdog allows (the watchdog would stop it mid-stroke)."""
-        from hairbot.head import default_head
-        from hairbot.robot.model import default_robot
-
-        limit = self.config.watchdog.max_tip_penetration_m
-        clearance = tip_clearances(checked.q, default_head(), self.T_base_head, default_robot().T_flange_tip)
-        k = int(np.argmin(clearance))
-        passed = bool(clearance[k] >= -limit)
-        self._write(
-            "check",
-            rule="tip_clearance_planned",
-            passed=passed,
-            value=clearance[k],
-            limit=-limit,
-            unit="m",
-            detail=f"the planned tool tip against the head at its measured pose, worst at sample {k}",
-        )
-        if not passed:
-            raise _Abort(
-                f"at the head's measured pose the planned tool tip goes {-clearance[k] * 1000:.1f} mm into the head "
-                f"at sample {k} (the watchdog allows {limit * 1000:g} mm); re-plan from the new head pose (nothing "
-                "moved)"
-            )
 
     def _apply_limits(self, checked: CheckedTrajectory) -> None:
         limits = self.config.limits
@@ -419,22 +373,7 @@ class XArmExecutor(Executor):
         )
 
     def _check_start(self, checked: CheckedTrajectory, q_meas: np.ndarray) -> None:
-        tol = self.config.start_tolerance_rad
-        offset = float(np.abs(q_meas - checked.trajectory.q[0]).max())
-        self._write(
-            "check",
-            rule="start_offset",
-            passed=offset <= tol,
-            value=offset,
-            limit=tol,
-            unit="rad",
-            detail="measured joints vs the trajectory's first sample",
-        )
-        if offset > tol:
-            raise _Abort(
-                f"the arm is {math.degrees(offset):.2f} deg from the trajectory start (tolerance "
-                f"{math.degrees(tol):.2f} deg); plan from the measured configuration"
-            )
+        check_start(checked, q_meas, self.config.start_tolerance_rad, self._write)
 
     def _stream(self, checked: CheckedTrajectory) -> int:
         """Send every sample at the trajectory's rate, each after the watchdog passed -> samples sent."""
@@ -494,7 +433,8 @@ class XArmExecutor(Executor):
         finally:
             self._restore_sigint(previous)
             self.log.append(f"stream: {self._sent} of {len(tr)} samples sent, max lateness {worst * 1000:.1f} ms")
-            self._write_watchdog_summary(watchdog)
+            watchdog.write_evaluations(self._write)
+            self.log.append(watchdog.summary())
         return self._sent
 
     def _poll(self, watchdog: Watchdog, k: int) -> None:
@@ -506,26 +446,6 @@ class XArmExecutor(Executor):
         q = np.asarray(angles, dtype=np.float64)[: uf850.NUM_JOINTS]
         watchdog.on_report(Report(self._clock(), q, source="poll"))
         self._write("state", q=q, error=0, warn=0, state=0, source="poll")
-
-    def _write_watchdog_summary(self, watchdog: Watchdog) -> None:
-        stats = watchdog.stats
-        for time_s, error, clearance in stats.evaluations:
-            self._write(
-                "check",
-                rule="watchdog",
-                passed=True,
-                value=error,
-                limit=watchdog.config.max_tracking_error_rad,
-                unit="rad",
-                detail="tracking error at a report",
-                report_time=time_s,
-                tip_clearance_m=clearance,
-            )
-        self.log.append(
-            f"watchdog: {stats.reports} reports, max tracking error {math.degrees(stats.max_tracking_error_rad):.2f}"
-            f" deg, max report gap {stats.max_report_gap_s * 1000:.0f} ms, min tip clearance "
-            f"{stats.min_tip_clearance_m * 1000:.1f} mm"
-        )
 
     def _install_sigint(self, watchdog: Watchdog) -> Any:
         """Route Ctrl-C to the watchdog while streaming (main thread only) -> the previous handler."""
