@@ -13,6 +13,8 @@ writes into the output folder:
     episode.png    the goal, the initial state, every step and the final state (front, side, back), the strands
                    more than 5 mm from their neat place highlighted, each state's stroke drawn
     error.png      the relative error per step against the success threshold
+    strands.npz    the goal, initial and each step's strands (and the model's predicted ones), [.., S, N, 3] m head
+                   frame (`hairbot.viewer.episode_source`): `hairbot view OUT` plays the episode back
 """
 
 from __future__ import annotations
@@ -101,6 +103,7 @@ def run_closed_loop_demo(cfg: ClosedLoopDemoConfig, out: Path) -> dict:
 
     from hairbot.hair.render import save_png
     from hairbot.planning.episode import Episode
+    from hairbot.viewer.episode_source import save_episode_strands
 
     cfg.validate()
     episode = Episode(cfg.episode())
@@ -118,6 +121,7 @@ def run_closed_loop_demo(cfg: ClosedLoopDemoConfig, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     document = result.to_json()
     (out / "episode.json").write_text(json.dumps(document, indent=1))
+    save_episode_strands(result, out)  # strands.npz: what `hairbot view` plays back
     save_png(out / "episode.png", episode_image(result))
     save_png(out / "error.png", error_image(result.relative_error, result.threshold, _title(result)))
     keep = ("style", "case", "seed", "method", "dynamics", "threshold", "success", "stopped", "steps", "relative_error")

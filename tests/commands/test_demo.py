@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tests.commands.test_errors import one_line_error
@@ -37,6 +38,8 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
     assert doc["settings"]["gravity_mode"] == "always" and doc["settings"]["settle_s_gravity"] > 0
     assert printed["relative_error"] == errors and printed["success"] == doc["success"]
     assert (out / "episode.png").stat().st_size > 1000 and (out / "error.png").stat().st_size > 1000
+    with np.load(out / "strands.npz") as saved:  # what `hairbot view` plays back
+        assert saved["steps"].shape[0] == doc["steps"] and saved["goal"].shape == saved["initial"].shape
 
 
 @pytest.mark.parametrize(
