@@ -26,6 +26,7 @@ SUBCOMMANDS = (
     "perceive",
     "data",
     "train",
+    "evaluate",
 )
 """Modules under hairbot.commands, in the order `hairbot --help` lists them."""
 

@@ -65,8 +65,11 @@ def save_model(model: LatentEditor, folder: str | Path) -> Path:
 
 
 def resolve(name_or_path: str | Path) -> Path:
-    """The folder of a saved model: an existing path, or a shipped name (none exist yet)."""
+    """The folder of a saved model: an existing path (a `hairbot train` run folder: its model/), or a shipped
+    name."""
     path = Path(name_or_path)
+    if (path / "model" / CONFIG_FILE).is_file():
+        return path / "model"  # a `hairbot train dynamics` run folder: its exported model
     if path.exists():
         return path
     name = str(name_or_path)

@@ -1,0 +1,96 @@
+"""`hairbot eval dynamics`: the dynamics models' Table I on a dataset's held-out transitions.
+
+    hairbot eval dynamics --models identity,cpu-small --data out/cpu-small/unseen --json out/table1.json
+    hairbot eval dynamics --models identity,out/dyn --data DIR --split unseen --limit 200 --device cuda
+
+Each model predicts every transition's next state from its state and key poses; CD_point, Err_ori and
+CD_strand (mean and 90th percentile, near the motion; 2,000 points a side) against the true next state, as
+means over the transitions with bootstrap confidence intervals (`hairbot.dynamics.evaluation`). --models takes
+"identity" (next = current), a shipped name (`hairbot.dynamics.weights.SHIPPED`) or a weights folder / run folder
+(`hairbot train` output). The JSON report goes to --json and stdout; the table to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate the learned dynamics: Table I on held-out transitions",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="what", required=True)
+    dyn = sub.add_parser("dynamics", help="one-step prediction quality of dynamics models (Table I)")
+    dyn.add_argument("--models", required=True, help="comma-separated: identity, shipped names, weight folders")
+    dyn.add_argument("--data", type=Path, required=True, help="dataset folder (hairbot data generate)")
+    dyn.add_argument("--split", default="unseen", help="unseen (default) | train | all")
+    dyn.add_argument("--limit", type=int, default=None, help="at most this many transitions, spread evenly")
+    dyn.add_argument("--points", type=int, default=2000, help="points per state (default 2000, the paper's)")
+    dyn.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples (default 1000; 0: none)")
+    dyn.add_argument("--device", default="cpu", help="torch device of the learned models: cpu | cuda | cuda:N")
+    dyn.add_argument("--json", type=Path, default=None, help="also write the report here")
+    dyn.add_argument("--no-progress", action="store_true", help="no progress bar")
+    dyn.set_defaults(func=run_dynamics)
+
+
+def load_models(names: str, data_root: Path, device: str) -> dict:
+    """{name: model} for --models; "identity" gets the dataset's grid."""
+    from hairbot.data.store import read_manifest
+    from hairbot.dynamics.learned import LearnedDynamics
+    from hairbot.dynamics.protocol import IdentityDynamics
+    from hairbot.errors import ConfigError
+    from hairbot.state.grid import GridConfig
+
+    chosen = [n.strip() for n in names.split(",") if n.strip()]
+    if not chosen:
+        raise ConfigError("--models: expected at least one model name")
+    models = {}
+    for name in chosen:
+        if name == "identity":
+            grid = GridConfig(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in _grid(read_manifest(data_root)).items()}
+            )
+            models[name] = IdentityDynamics(grid=grid)
+        else:
+            models[name] = LearnedDynamics.load(name, device=device)
+    return models
+
+
+def _grid(manifest: dict) -> dict:
+    return manifest["config"]["grid"]
+
+
+def run_dynamics(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from hairbot.commands.args import check_count, check_output_file
+    from hairbot.commands.train import check_data_dir
+    from hairbot.dynamics.evaluation import EvalConfig, evaluate, format_table
+
+    check_data_dir(args.data, "dynamics")
+    check_output_file(args.json, "--json")
+    if args.limit is not None:
+        check_count(args.limit, "--limit", 1)
+    config = EvalConfig(split=args.split, limit=args.limit, points=args.points, bootstrap=args.bootstrap).validate()
+    models = load_models(args.models, args.data, args.device)
+    with tqdm(desc="eval", unit="transition", disable=args.no_progress, file=sys.stderr) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        report = evaluate(models, args.data, config, progress=progress)
+    report["models"] = list(models)
+    text = json.dumps(report, indent=1)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text)
+    print(format_table(report), file=sys.stderr)
+    print(text)
+    return 0
