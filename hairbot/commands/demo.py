@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 
 CASES = ("easy", "medium", "hard")
-DYNAMICS = ("simulator", "identity")
+DYNAMICS = ("simulator", "identity", "learned")
 GRAVITY = ("always", "off")
 
 
@@ -53,8 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--dynamics",
         default="simulator",
-        help="the planner's model: simulator (the strand solver; the default until the learned cpu-small "
-        "model ships) | identity (no model)",
+        help="the planner's model: simulator (the strand solver; the default) | identity (no model) | learned "
+        "(the --model weights)",
+    )
+    p.add_argument(
+        "--model",
+        default="cpu-small",
+        help="with --dynamics learned: a shipped model name (cpu-small) or a weights / hairbot train run folder",
     )
     p.add_argument(
         "--gravity",
@@ -105,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         method=args.planner,
         guided=args.guided,
         dynamics=args.dynamics,
+        model=args.model,
         steps=args.steps,
         strands=args.strands,
         vertices=args.vertices,

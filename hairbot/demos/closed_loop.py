@@ -61,7 +61,9 @@ class ClosedLoopDemoConfig:
     guided: int = 0
     """MPPI samples seeded by the rule-based planner's candidates (`EpisodeConfig.guided`)."""
     dynamics: str = "simulator"
-    """simulator | identity (MPPI's model)."""
+    """simulator | identity | learned (MPPI's model)."""
+    model: str = "cpu-small"
+    """With dynamics "learned": the weights (`EpisodeConfig.model`)."""
     gravity: str = EpisodeConfig.gravity_mode
     """The hair's gravity: "always" (the paper's, the hairstyle settled under it first) | "off"
     (`EpisodeConfig.gravity_mode`)."""
@@ -91,6 +93,7 @@ class ClosedLoopDemoConfig:
             method=self.method,
             guided=self.guided,
             dynamics=self.dynamics,
+            model=self.model,
             gravity_mode=self.gravity,
             max_steps=self.steps,
             planner=PlannerConfig(mppi=self.mppi, actions=self.actions),

@@ -56,7 +56,7 @@ from hairbot.stroke import Stroke
 if TYPE_CHECKING:
     from hairbot.executors.base import ExecutionResult
 
-DynamicsName = Literal["simulator", "identity"]
+DynamicsName = Literal["simulator", "identity", "learned"]
 MethodName = Literal["mppi", "rule_based"]
 MESS_ATTEMPTS = 20
 """Sampled messing strokes tried per case stroke before giving up (a stroke the sampler checked from the home
@@ -105,7 +105,11 @@ class EpisodeConfig:
     """MPPI: samples of each plan's first iteration replaced by the rule-based planner's best candidate
     strokes (ours: the orientation difference map points MPPI at the messed regions; 0: plain MPPI)."""
     dynamics: DynamicsName = "simulator"
-    """The planner's model: the strand simulator (exact; slow) or identity (the no-model floor)."""
+    """The planner's model: the strand simulator (exact; slow), identity (the no-model floor) or learned (the
+    `model` weights; the episode's states then live on the model's grid, whatever `grid` says)."""
+    model: str = "cpu-small"
+    """With dynamics "learned": a shipped model name or a weights / `hairbot train` run folder
+    (`LearnedDynamics.load`)."""
     max_steps: int = 15
     """Planning steps at most (the paper's budget of 15)."""
     threshold: float | None = None
@@ -139,7 +143,7 @@ class EpisodeConfig:
             "guided",
             f"an int in [0, {self.planner.mppi.num_samples - lead}] (MPPI's samples less the mean)",
         )
-        need(self.dynamics in ("simulator", "identity"), "dynamics", "'simulator' or 'identity'")
+        need(self.dynamics in ("simulator", "identity", "learned"), "dynamics", "'simulator', 'identity' or 'learned'")
         need(isinstance(self.max_steps, int) and self.max_steps >= 1, "max_steps", "an int >= 1")
         need(
             self.threshold is None or (math.isfinite(self.threshold) and 0.0 < self.threshold <= 1.0),
@@ -203,6 +207,7 @@ class EpisodeConfig:
             "method": self.method,
             "guided": self.guided,
             "dynamics": self.dynamics,
+            "model": self.model if self.dynamics == "learned" else None,
             "max_steps": self.max_steps,
             "threshold": self.success_threshold,
             "mppi": asdict(replace(self.planner.mppi, seed=self.seed)),
@@ -324,6 +329,14 @@ class Episode:
         from hairbot.scene.hair_scene import HairScene
 
         self.config = cfg = (config or EpisodeConfig()).validate()
+        self.learned = None
+        """With dynamics "learned": the loaded model (its grid is the episode's)."""
+        if cfg.dynamics == "learned" and cfg.method == "mppi":
+            from hairbot.dynamics.learned import LearnedDynamics
+
+            self.learned = LearnedDynamics.load(cfg.model)
+        self.grid = self.learned.grid if self.learned is not None else cfg.grid
+        """The grid of the observed states, the goal and the model."""
         self.case = cfg.mess
         self.threshold = cfg.success_threshold
         self.hair = make_hairstyle(cfg.style, num_strands=cfg.strands, num_vertices=cfg.vertices, seed=0)
@@ -379,6 +392,8 @@ class Episode:
         cfg = self.config
         if cfg.dynamics == "identity":
             return IdentityDynamics(grid=cfg.grid)
+        if cfg.dynamics == "learned":
+            return self.learned
         from hairbot.dynamics.simulator import SimulatorConfig, SimulatorDynamics
 
         sim = SimulatorConfig(
@@ -393,7 +408,7 @@ class Episode:
     def observe(self, strands: np.ndarray | None = None) -> HairState:
         """The oracle observation: strands [S, N, 3] m head frame (None: the scene's), voxelized on the grid."""
         x = self.scene.hair_positions() if strands is None else strands
-        return voxelize_strands(x, self.config.grid, num_points=self.config.voxel_points, seed=0)
+        return voxelize_strands(x, self.grid, num_points=self.config.voxel_points, seed=0)
 
     def cost(self, state: HairState) -> float:
         """CD_strand of a state to the goal, m (the planner's cost)."""

@@ -134,3 +134,16 @@ def test_bad_config_values_are_one_line_errors():
         with pytest.raises(ConfigError, match=pattern) as info:
             EpisodeConfig(**change).validate()
         assert "\n" not in str(info.value)
+
+
+def test_an_episode_plans_with_learned_weights_on_their_grid(tmp_path):
+    from hairbot.dynamics.learned import LearnedDynamics
+
+    folder = LearnedDynamics.from_config("tiny").save(tmp_path / "tiny")
+    episode = run_episode(replace(tiny(steps=1), dynamics="learned", model=str(folder)))
+    grid = LearnedDynamics.load(folder).grid
+    assert episode.goal_state.grid == grid and episode.initial_state.grid == grid != tiny().grid
+    assert len(episode.steps) == 1 and episode.steps[0].plan.trajectory.passed
+    assert episode.to_json()["settings"]["model"] == str(folder)
+    with pytest.raises(ConfigError, match="dynamics"):
+        replace(tiny(), dynamics="neural").validate()
