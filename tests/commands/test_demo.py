@@ -48,7 +48,8 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
         (("--style", "mohawk"), "--style 'mohawk': unknown hairstyle"),
         (("--case", "messy"), "--case 'messy': expected one of easy, medium, hard"),
         (("--steps", "0"), "--steps: expected an integer >= 1"),
-        (("--dynamics", "learned"), "--dynamics 'learned'"),
+        (("--dynamics", "neural"), "--dynamics 'neural'"),
+        (("--dynamics", "learned", "--model", "no/such/run"), "no/such/run: no such folder"),
         (("--gravity", "sideways"), "--gravity 'sideways': expected one of always, off"),
     ],
 )

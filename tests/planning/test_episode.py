@@ -127,7 +127,7 @@ def test_bad_config_values_are_one_line_errors():
         ({"case": "messy"}, r"^EpisodeConfig\.case: expected one of easy, medium, hard"),
         ({"max_steps": 0}, r"^EpisodeConfig\.max_steps: expected"),
         ({"threshold": 1.5}, r"^EpisodeConfig\.threshold: expected"),
-        ({"dynamics": "learned"}, r"^EpisodeConfig\.dynamics: expected"),
+        ({"dynamics": "neural"}, r"^EpisodeConfig\.dynamics: expected"),
         ({"settle_s_gravity": -1.0}, r"^EpisodeConfig\.settle_s_gravity: expected"),
         ({"style": "mohawk"}, "mohawk"),
     ):
