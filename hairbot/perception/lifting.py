@@ -16,9 +16,13 @@ estimation, without their strand growing (the state is a voxel grid, not strands
    the 3D line whose projections best match the 2D orientations.
 4. Multi-view consistency: views whose plane misses the fitted line by more than `max_residual_deg` are
    dropped and the line refitted (`refits` times). A point is kept when at least `min_views` views still see
-   it, the planes are not all nearly the same (second eigenvalue at least `min_spread` of the weight: otherwise
-   the line's depth component is not observed), and at most `max_free_space` of its observations contradict it.
-5. State: the kept points are voxelized with `hairbot.state.voxelize_points` (structure-tensor orientation).
+   it and at most `max_free_space` of its observations contradict it. Its direction is *conditioned* when the
+   planes are not all nearly the same (second eigenvalue at least `min_spread` of the weight; 0.15: two views
+   about 45 degrees apart): otherwise the line's depth component is barely observed.
+5. State: the kept points are voxelized with `hairbot.state.voxelize_points` (structure-tensor orientation);
+   all of them mark occupancy; a voxel takes its orientation from its conditioned points where it has any,
+   else from the conditioned voxels around it (3 x 3 x 3 structure tensor), else from its own points.
+   (Dropping the poorly conditioned points instead cost coverage: at 8 views CD_point p90 grew by 2-3 mm.)
 
 All in numpy, float64, in chunks of `_CHUNK` points; per view the work is one projection of the points.
 """
@@ -35,7 +39,7 @@ from hairbot.errors import ConfigError
 from hairbot.perception.cameras import View, head_to_camera, pixel_rays, valid_depth
 from hairbot.perception.exceptions import PerceptionError
 from hairbot.perception.orientation import OrientationMap
-from hairbot.state.grid import GridConfig, HairState
+from hairbot.state.grid import GridConfig, HairState, canonical_sign
 from hairbot.state.voxelize import voxelize_points
 
 
@@ -58,8 +62,9 @@ class LiftConfig:
     """A view's plane may miss the fitted line by at most this, degrees."""
     refits: int = 2
     """Outlier-rejection rounds after the first fit."""
-    min_spread: float = 0.03
-    """Least second eigenvalue of the normalised plane scatter (planes about 10 degrees apart and more)."""
+    min_spread: float = 0.15
+    """Least second eigenvalue of the normalised plane scatter for a conditioned direction (two planes phi
+    apart give sin^2(phi / 2): 0.15 ~ 45 degrees)."""
     max_free_space: float = 0.34
     """Largest fraction of a point's observations that may contradict it."""
     seed: int = 0
@@ -103,6 +108,9 @@ class OrientedPoints:
     """[P] float32: RMS angle between the fitted line and the planes of those views, degrees."""
     source: np.ndarray
     """[P] int: index of the view the point was back-projected from."""
+    conditioned: np.ndarray
+    """[P] bool: its views' planes are far enough apart (`LiftConfig.min_spread`) to fix the direction's depth
+    component; the others are placed well but oriented poorly."""
 
 
 @dataclass
@@ -112,8 +120,8 @@ class LiftResult:
     points: OrientedPoints
     """The oriented points that passed every check."""
     counts: dict = field(default_factory=dict)
-    """Candidates, and how many each check rejected: {"candidates", "too_few_views", "ill_conditioned",
-    "free_space", "kept"}."""
+    """Candidates, how many each check rejected and how many were kept: {"candidates", "too_few_views",
+    "free_space", "kept", "ill_conditioned" (kept, but oriented poorly)}."""
 
 
 class _Prepared:
@@ -168,12 +176,12 @@ def lift(views: Sequence[View], orientations: Sequence[OrientationMap], config: 
     enough = n_seen >= config.min_views
     conditioned = spread >= config.min_spread
     free = contradict <= config.max_free_space * (n_seen + contradict)
-    keep = enough & conditioned & free
+    keep = enough & free
     counts.update(
         too_few_views=int((~enough).sum()),
-        ill_conditioned=int((enough & ~conditioned).sum()),
-        free_space=int((enough & conditioned & ~free).sum()),
+        free_space=int((enough & ~free).sum()),
         kept=int(keep.sum()),
+        ill_conditioned=int((keep & ~conditioned).sum()),
     )
     points = OrientedPoints(
         xyz=xyz[keep].astype(np.float32),
@@ -181,6 +189,7 @@ def lift(views: Sequence[View], orientations: Sequence[OrientationMap], config: 
         views=n_seen[keep].astype(np.int64),
         residual_deg=rms[keep].astype(np.float32),
         source=source[keep],
+        conditioned=conditioned[keep],
     )
     return LiftResult(points=points, counts=counts)
 
@@ -246,7 +255,35 @@ def _fit(normals: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def points_to_state(points: OrientedPoints, grid: GridConfig = GridConfig()) -> HairState:
-    """The lifted points voxelized into a numpy `HairState` (`hairbot.state.voxelize_points`)."""
+    """The lifted points voxelized into a numpy `HairState` (`hairbot.state.voxelize_points`): every point
+    marks occupancy; a voxel's orientation comes from its conditioned points where it has any, else from the
+    conditioned voxels around it, else from all of its points (module docstring, step 5)."""
     if len(points.xyz) == 0:
         raise PerceptionError("no hair point passed the multi-view checks: the views do not overlap enough")
-    return voxelize_points(points.xyz, points.dirs, grid)
+    every = voxelize_points(points.xyz, points.dirs, grid)
+    good = points.conditioned
+    if good.all() or not good.any():
+        return every
+    best = voxelize_points(points.xyz[good], points.dirs[good], grid)
+    near = _neighbour_orientation(best)  # [X, Y, Z, 3], 0 where no conditioned voxel is near
+    has_near = np.abs(near).sum(-1) > 0
+    fallback = np.where(has_near[..., None], near, every.orientation)
+    orientation = np.where(best.occupancy[..., None], best.orientation, fallback)
+    return HairState(occupancy=every.occupancy, orientation=orientation.astype(np.float32), grid=grid)
+
+
+def _neighbour_orientation(state: HairState) -> np.ndarray:
+    """Per voxel, the principal axis of the structure tensor of the occupied voxels' orientations in its
+    3 x 3 x 3 neighbourhood (canonical sign); the zero vector where none is occupied. [X, Y, Z, 3]."""
+    from scipy.ndimage import uniform_filter
+
+    ori = np.where(state.occupancy[..., None], state.orientation, 0.0).astype(np.float64)
+    tensor = np.stack(
+        [uniform_filter(ori[..., r] * ori[..., c], size=3, mode="constant") for r in range(3) for c in range(3)],
+        axis=-1,
+    ).reshape(*ori.shape[:3], 3, 3)
+    some = np.abs(tensor).sum((-2, -1)) > 1e-12
+    out = np.zeros(ori.shape)
+    if some.any():
+        out[some] = canonical_sign(np.linalg.eigh(tensor[some])[1][..., -1])
+    return out

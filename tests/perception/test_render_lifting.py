@@ -150,3 +150,23 @@ def test_views_that_see_through_the_points_reject_them(rendered):
         wall_maps.append(m)
     counts = lift([*(r.view for r in views), *walls], [*maps, *wall_maps], LiftConfig(stride=1)).counts
     assert counts["free_space"] > 0.5 * base["kept"]
+
+
+def test_poorly_conditioned_points_mark_occupancy_and_take_neighbour_orientations(rendered):
+    from hairbot.perception.lifting import OrientedPoints
+
+    views, _ = rendered
+    maps = [OrientationMap(angle=r.angle, confidence=r.view.mask.astype(np.float32)) for r in views]
+    points = lift([r.view for r in views], maps, LiftConfig(stride=1)).points
+    assert points.conditioned.any()
+    # Scramble the directions of the poorly conditioned half: the state's occupancy is unchanged, and voxels
+    # next to conditioned ones take their orientation.
+    half = points.conditioned & (np.arange(len(points.xyz)) % 2 == 0)
+    dirs = points.dirs.copy()
+    dirs[half] = np.random.default_rng(0).normal(size=(int(half.sum()), 3))
+    mixed = OrientedPoints(**{**points.__dict__, "dirs": dirs, "conditioned": points.conditioned & ~half})
+    a, b = points_to_state(points), points_to_state(mixed)
+    np.testing.assert_array_equal(a.occupancy, b.occupancy)
+    occ = a.occupancy
+    agree = np.abs(np.sum(a.orientation[occ] * b.orientation[occ], axis=-1))
+    assert np.median(agree) > np.cos(np.radians(10.0))
