@@ -265,25 +265,40 @@ def points_to_state(points: OrientedPoints, grid: GridConfig = GridConfig()) -> 
     if good.all() or not good.any():
         return every
     best = voxelize_points(points.xyz[good], points.dirs[good], grid)
-    near = _neighbour_orientation(best)  # [X, Y, Z, 3], 0 where no conditioned voxel is near
+    need = every.occupancy & ~best.occupancy
+    near = _neighbour_orientation(best, need)  # [X, Y, Z, 3], 0 where no conditioned voxel is near
     has_near = np.abs(near).sum(-1) > 0
     fallback = np.where(has_near[..., None], near, every.orientation)
     orientation = np.where(best.occupancy[..., None], best.orientation, fallback)
     return HairState(occupancy=every.occupancy, orientation=orientation.astype(np.float32), grid=grid)
 
 
-def _neighbour_orientation(state: HairState) -> np.ndarray:
-    """Per voxel, the principal axis of the structure tensor of the occupied voxels' orientations in its
-    3 x 3 x 3 neighbourhood (canonical sign); the zero vector where none is occupied. [X, Y, Z, 3]."""
+def _neighbour_orientation(state: HairState, where: np.ndarray) -> np.ndarray:
+    """At the voxels `where` [X, Y, Z] bool, the principal axis of the structure tensor of the occupied voxels'
+    orientations in the 3 x 3 x 3 neighbourhood (canonical sign); the zero vector elsewhere and where no
+    neighbour is occupied. -> [X, Y, Z, 3]."""
     from scipy.ndimage import uniform_filter
 
-    ori = np.where(state.occupancy[..., None], state.orientation, 0.0).astype(np.float64)
-    tensor = np.stack(
-        [uniform_filter(ori[..., r] * ori[..., c], size=3, mode="constant") for r in range(3) for c in range(3)],
-        axis=-1,
-    ).reshape(*ori.shape[:3], 3, 3)
-    some = np.abs(tensor).sum((-2, -1)) > 1e-12
-    out = np.zeros(ori.shape)
+    out = np.zeros((*where.shape, 3))
+    if not where.any():
+        return out
+    ori = np.where(state.occupancy[..., None], state.orientation, 0.0).astype(np.float32)
+    lo = np.maximum(np.argwhere(where).min(0) - 1, 0)  # the box around the voxels asked for, one voxel wider
+    hi = np.argwhere(where).max(0) + 2
+    box = tuple(slice(a, b) for a, b in zip(lo, hi))
+    o = ori[box]
+    entries = [uniform_filter(o[..., r] * o[..., c], size=3, mode="constant") for r, c in zip(_ROWS, _COLS)]
+    e = np.stack(entries, axis=-1)[where[box]].astype(np.float64)  # [U, 6]
+    tensor = np.stack([e[:, [0, 1, 2]], e[:, [1, 3, 4]], e[:, [2, 4, 5]]], axis=-2)  # [U, 3, 3]
+    some = np.abs(e).sum(-1) > 1e-12
+    axes = np.zeros((len(e), 3))
     if some.any():
-        out[some] = canonical_sign(np.linalg.eigh(tensor[some])[1][..., -1])
+        axes[some] = canonical_sign(np.linalg.eigh(tensor[some])[1][..., -1])
+    sub = out[box]
+    sub[where[box]] = axes
     return out
+
+
+_ROWS = (0, 0, 0, 1, 1, 2)
+_COLS = (0, 1, 2, 1, 2, 2)
+"""Upper-triangle entries (row, column) of a symmetric 3 x 3 tensor, in the order they are stacked."""
