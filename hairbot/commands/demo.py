@@ -45,6 +45,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "differences, no model)",
     )
     p.add_argument(
+        "--perception",
+        default="oracle",
+        help="what the planner sees: oracle (the strands voxelized; the default) | estimated (rendered "
+        "wrist-camera views -> orientation maps -> state, `hairbot perceive`'s pipeline)",
+    )
+    p.add_argument("--views", type=int, default=8, help="views of --perception estimated (default 8)")
+    p.add_argument(
         "--guided",
         type=int,
         default=0,
@@ -82,6 +89,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.case not in CASES:
         raise ConfigError(f"--case {args.case!r}: expected one of {', '.join(CASES)}")
+    if args.perception not in ("oracle", "estimated"):
+        raise ConfigError(f"--perception {args.perception!r}: expected oracle or estimated")
+    check_count(args.views, "--views", 2)
     if args.planner not in ("mppi", "rule_based"):
         raise ConfigError(f"--planner {args.planner!r}: expected mppi or rule_based")
     if args.dynamics not in DYNAMICS:
@@ -109,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         method=args.planner,
         guided=args.guided,
+        perception=args.perception,
+        views=args.views,
         dynamics=args.dynamics,
         model=args.model,
         steps=args.steps,

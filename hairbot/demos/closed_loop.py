@@ -58,6 +58,10 @@ class ClosedLoopDemoConfig:
     """Warp device of the scene and the simulator dynamics."""
     method: str = "mppi"
     """The planner: mppi | rule_based (`EpisodeConfig.method`)."""
+    perception: str = "oracle"
+    """oracle | estimated (`EpisodeConfig.perception`)."""
+    views: int = 8
+    """Views of the estimated perception."""
     guided: int = 0
     """MPPI samples seeded by the rule-based planner's candidates (`EpisodeConfig.guided`)."""
     dynamics: str = "simulator"
@@ -92,6 +96,8 @@ class ClosedLoopDemoConfig:
             device=self.device,
             method=self.method,
             guided=self.guided,
+            perception=self.perception,
+            perception_views=self.views,
             dynamics=self.dynamics,
             model=self.model,
             gravity_mode=self.gravity,

@@ -101,6 +101,13 @@ class EpisodeConfig:
     method: MethodName = "mppi"
     """The planner: "mppi" (`Planner`, over `dynamics`) or "rule_based" (`RuleBasedPlanner`, the paper's
     baseline: orientation differences, no model; `dynamics` and `replans` unused)."""
+    perception: Literal["oracle", "estimated"] = "oracle"
+    """What the planner sees after each stroke: "oracle" (the scene's strands voxelized, as the paper in
+    simulation) or "estimated" (`perception_views` rendered wrist-camera views through
+    `hairbot.perception.SimulatedCapture`). The relative error is measured on the oracle state either way; the
+    goal is the oracle state, and the simulator dynamics start from the scene's strands."""
+    perception_views: int = 8
+    """Views of the "estimated" perception."""
     guided: int = 0
     """MPPI: samples of each plan's first iteration replaced by the rule-based planner's best candidate
     strokes (ours: the orientation difference map points MPPI at the messed regions; 0: plain MPPI)."""
@@ -137,6 +144,8 @@ class EpisodeConfig:
         need(isinstance(self.strands, int) and self.strands >= 1, "strands", "an int >= 1")
         need(isinstance(self.vertices, int) and self.vertices >= 2, "vertices", "an int >= 2")
         need(self.method in ("mppi", "rule_based"), "method", "'mppi' or 'rule_based'")
+        need(self.perception in ("oracle", "estimated"), "perception", "'oracle' or 'estimated'")
+        need(isinstance(self.perception_views, int) and self.perception_views >= 2, "perception_views", "an int >= 2")
         lead = 1 if self.planner.mppi.include_mean else 0
         need(
             isinstance(self.guided, int) and 0 <= self.guided <= self.planner.mppi.num_samples - lead,
@@ -205,6 +214,8 @@ class EpisodeConfig:
             "gravity_mode": self.sim_config().gravity_mode,
             "device": self.device,
             "method": self.method,
+            "perception": self.perception,
+            "perception_views": self.perception_views if self.perception == "estimated" else None,
             "guided": self.guided,
             "dynamics": self.dynamics,
             "model": self.model if self.dynamics == "learned" else None,
@@ -337,6 +348,12 @@ class Episode:
             self.learned = LearnedDynamics.load(cfg.model)
         self.grid = self.learned.grid if self.learned is not None else cfg.grid
         """The grid of the observed states, the goal and the model."""
+        self.capture = None
+        """With perception "estimated": the simulated wrist camera whose estimate the planner sees."""
+        if cfg.perception == "estimated":
+            from hairbot.perception import PerceptionConfig, SimulatedCapture
+
+            self.capture = SimulatedCapture(cfg.perception_views, perception=PerceptionConfig(grid=self.grid))
         self.case = cfg.mess
         self.threshold = cfg.success_threshold
         self.hair = make_hairstyle(cfg.style, num_strands=cfg.strands, num_vertices=cfg.vertices, seed=0)
@@ -352,7 +369,7 @@ class Episode:
                 max_s=cfg.settle_s_gravity,
             )
             self.scene.set_hair_positions(self.goal_strands)
-        self.goal = self.observe(self.goal_strands)
+        self.goal = self.truth(self.goal_strands)
         self.planner = self._planner()
         self.guide = None
         """With `guided`: the rule-based planner whose candidates seed MPPI's samples."""
@@ -405,10 +422,18 @@ class Episode:
         return SimulatorDynamics(self.hair.positions, grid=cfg.grid, config=sim, twist_gap=self.hair.twist_gap)
 
     # ------------------------------------------------------------------------------------------ observe
-    def observe(self, strands: np.ndarray | None = None) -> HairState:
-        """The oracle observation: strands [S, N, 3] m head frame (None: the scene's), voxelized on the grid."""
+    def truth(self, strands: np.ndarray | None = None) -> HairState:
+        """The oracle state: strands [S, N, 3] m head frame (None: the scene's), voxelized on the grid."""
         x = self.scene.hair_positions() if strands is None else strands
         return voxelize_strands(x, self.grid, num_points=self.config.voxel_points, seed=0)
+
+    def observe(self, strands: np.ndarray | None = None) -> HairState:
+        """What the planner sees of strands [S, N, 3] m head frame (None: the scene's): the oracle state, or
+        with perception "estimated" the state estimated from the rendered views."""
+        if self.capture is None:
+            return self.truth(strands)
+        x = self.scene.hair_positions() if strands is None else strands
+        return self.capture.observe(x).state
 
     def cost(self, state: HairState) -> float:
         """CD_strand of a state to the goal, m (the planner's cost)."""
@@ -450,7 +475,8 @@ class Episode:
             if on_stroke is not None:
                 on_stroke(k, sampled.stroke)
         self.initial_strands = self.scene.hair_positions()
-        self.initial_state = self.state = self.observe(self.initial_strands)
+        self.initial_state = self.truth(self.initial_strands)
+        self.state = self.observe(self.initial_strands) if self.capture is not None else self.initial_state
         cost = self.cost(self.initial_state)
         if not (math.isfinite(cost) and cost > 0.0):
             raise EpisodeError(
@@ -510,7 +536,7 @@ class Episode:
         executed = time.perf_counter()
         after = self.scene.hair_positions()
         self.state = self.observe(after)
-        cost = self.cost(self.state)
+        cost = self.cost(self.truth(after) if self.capture is not None else self.state)
         step = EpisodeStep(
             index=len(self.steps) + 1,
             plan=plan,
@@ -549,7 +575,7 @@ class Episode:
             initial_strands=self.initial_strands.copy(),
             goal_state=self.goal,
             initial_state=self.initial_state,
-            final_state=self.state,
+            final_state=self.truth() if self.capture is not None else self.state,
             mess_wall_s=self.mess_wall_s,
             wall_s=self.mess_wall_s + self.loop_wall_s,
         )

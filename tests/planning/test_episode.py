@@ -147,3 +147,18 @@ def test_an_episode_plans_with_learned_weights_on_their_grid(tmp_path):
     assert episode.to_json()["settings"]["model"] == str(folder)
     with pytest.raises(ConfigError, match="dynamics"):
         replace(tiny(), dynamics="neural").validate()
+
+
+def test_with_estimated_perception_the_planner_sees_the_estimate_and_the_error_is_measured_on_the_truth():
+    config = replace(tiny(dynamics="identity", steps=1), perception="estimated", perception_views=4)
+    from hairbot.planning import Episode
+
+    episode = Episode(config)
+    episode.mess()
+    truth = episode.truth(episode.initial_strands)
+    assert episode.initial_state is not episode.state
+    np.testing.assert_array_equal(episode.initial_state.occupancy, truth.occupancy)  # the error's reference
+    assert episode.state.occupancy.any() and not np.array_equal(episode.state.occupancy, truth.occupancy)
+    step = episode.step()
+    assert step is not None and step.cd_strand_m == pytest.approx(episode.cost(episode.truth(step.strands)))
+    assert episode.result().to_json()["settings"]["perception"] == "estimated"
