@@ -50,7 +50,8 @@ class LearnedDynamics(DynamicsModel):
 
     @classmethod
     def load(cls, name_or_path: str | Path, device: str | torch.device = "cpu", **kwargs) -> LearnedDynamics:
-        """A saved model (`hairbot.dynamics.weights`): a folder path; shipped names come later."""
+        """A saved model (`hairbot.dynamics.weights`): a folder path, a `hairbot train` run folder or a shipped name
+        ("cpu-small")."""
         return cls(load_model(name_or_path, device), **kwargs)
 
     def save(self, folder: str | Path) -> Path:

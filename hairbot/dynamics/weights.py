@@ -17,6 +17,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load as load_safetensors
 from safetensors.torch import save as save_safetensors
 
+from hairbot.assets import REPO_ROOT
 from hairbot.dynamics.config import DynamicsModelConfig
 from hairbot.dynamics.editing import LatentEditor
 from hairbot.errors import ConfigError, HairbotError
@@ -30,8 +31,9 @@ FILE_FORMAT = "hairbot.LearnedDynamics"
 """Value of `format` in config.json."""
 FILE_VERSION = 1
 """Version of the saved layout."""
-SHIPPED: dict[str, str] = {}
-"""Names of shipped weights -> their folders (none yet)."""
+SHIPPED: dict[str, str] = {"cpu-small": str(REPO_ROOT / "models" / "dynamics" / "cpu-small")}
+"""Names of shipped weights -> their folders in the repository (how each was trained and how well it predicts:
+the folder's README.md)."""
 
 
 class WeightFileError(HairbotError):
@@ -76,7 +78,9 @@ def resolve(name_or_path: str | Path) -> Path:
     if name in SHIPPED:
         return Path(SHIPPED[name])
     if "/" not in name and "\\" not in name and not name.startswith("."):
-        raise WeightFileError(name, "no such folder, and no shipped weights exist yet (pass a saved model's folder)")
+        raise WeightFileError(
+            name, f"no such folder, and no shipped weights of that name (shipped: {', '.join(sorted(SHIPPED))})"
+        )
     raise WeightFileError(path, "no such folder")
 
 

@@ -4,7 +4,9 @@ an unknown name are one-line errors naming the problem; a model never predicts s
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -13,7 +15,7 @@ from hairbot.dynamics.learned import LearnedDynamics
 from hairbot.dynamics.protocol import Motions
 from hairbot.dynamics.weights import CONFIG_FILE, WEIGHTS_FILE, WeightFileError
 from hairbot.errors import ConfigError
-from hairbot.state import GridConfig, HairState
+from hairbot.state import GridConfig, HairState, canonical_sign
 from tests.dynamics._tiny import TINY, one_torch_thread, tiny_config, tiny_poses, tiny_states  # noqa: F401
 
 
@@ -54,7 +56,7 @@ def test_bad_checkpoints_are_one_line_errors(tmp_path):
     with pytest.raises(WeightFileError, match="no such folder") as err:
         LearnedDynamics.load(tmp_path / "absent")
     one_line(err)
-    with pytest.raises(WeightFileError, match="no shipped weights exist yet") as err:
+    with pytest.raises(WeightFileError, match=r"no shipped weights of that name \(shipped: cpu-small\)") as err:
         LearnedDynamics.load("dymo-paper")
     one_line(err)
 
@@ -98,3 +100,25 @@ def test_states_on_another_grid_are_refused():
     with pytest.raises(ConfigError, match="grid") as err:
         model.predict(wrong, Motions(*tiny_poses(1)))
     one_line(err)
+
+
+def test_the_shipped_cpu_small_model_loads_and_predicts_on_its_grid():
+    from hairbot.dynamics.config import CPU_SMALL_GRID
+    from hairbot.dynamics.weights import SHIPPED
+
+    folder = Path(SHIPPED["cpu-small"])
+    assert sum(f.stat().st_size for f in folder.iterdir()) <= 8 * 2**20  # small enough to commit
+    model = LearnedDynamics.load("cpu-small")
+    assert model.grid == CPU_SMALL_GRID and not model.model.training
+    rng = np.random.default_rng(0)
+    occupancy = rng.random((1, *CPU_SMALL_GRID.shape)) < 0.05
+    orientation = np.where(occupancy[..., None], canonical_sign(rng.normal(size=(*occupancy.shape, 3))), 0.0)
+    orientation = (orientation / np.maximum(np.linalg.norm(orientation, axis=-1, keepdims=True), 1e-9)).astype(
+        np.float32
+    )
+    state = HairState(occupancy=occupancy, orientation=orientation, grid=CPU_SMALL_GRID)
+    middle = np.asarray(CPU_SMALL_GRID.origin_m) + 0.5 * np.asarray(CPU_SMALL_GRID.shape) * CPU_SMALL_GRID.voxel_m
+    tips = np.linspace(middle, middle + [0.05, 0.0, 0.0], model.motion.num_poses)[None].astype(np.float32)
+    axes = np.tile(np.float32([0.0, 0.0, 1.0]), (1, model.motion.num_poses, 1))
+    predicted = model.predict(state, (tips, axes))
+    assert predicted.batch_shape == (1,) and predicted.grid == CPU_SMALL_GRID and predicted.occupancy.any()
