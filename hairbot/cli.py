@@ -26,7 +26,7 @@ SUBCOMMANDS = (
     "perceive",
     "data",
     "train",
-    "evaluate",
+    "eval",
 )
 """Modules under hairbot.commands, in the order `hairbot --help` lists them."""
 

@@ -106,7 +106,7 @@ def test_the_command_writes_the_report_and_bad_input_is_one_line(data, tmp_path,
     from hairbot.cli import main
 
     monkeypatch.setattr(
-        "hairbot.commands.evaluate.load_models", lambda names, root, device: {"identity": IdentityDynamics(grid=GRID)}
+        "hairbot.commands.eval.load_models", lambda names, root, device: {"identity": IdentityDynamics(grid=GRID)}
     )
     (tmp_path / "ds").mkdir()
     out = tmp_path / "t1.json"
