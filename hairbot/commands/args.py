@@ -28,30 +28,6 @@ def sim_overrides(text: str) -> dict:
     return value
 
 
-def json_object_option(text: str, option: str, fields: str) -> dict:
-    """A JSON object from an option's value: inline JSON (starting with '{') or the path of a JSON file;
-    anything else raises ConfigError naming `option` and what was expected (`fields`, e.g. "GenerateConfig
-    fields")."""
-    text = str(text).strip()
-    if text.startswith("{"):
-        source, body = "inline JSON", text
-    else:
-        path = Path(text)
-        if not path.is_file():
-            raise ConfigError(f"{option} {text!r}: expected inline JSON or a JSON file of {fields}")
-        try:
-            source, body = str(path), path.read_text()
-        except OSError as exc:
-            raise ConfigError(f"{option} {path}: cannot read it ({exc.strerror or exc})") from None
-    try:
-        value = json.loads(body)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{option} {source}: not valid JSON ({exc})") from None
-    if not isinstance(value, dict):
-        raise ConfigError(f"{option} {source}: expected a JSON object of {fields}, got {type(value).__name__}")
-    return value
-
-
 def add_demo_hair_arguments(parser: argparse.ArgumentParser) -> None:
     """--device, --preset, --style, --strands, --vertices: the options of the tools that run the demo stroke."""
     from hairbot.hair.styles import TRAIN_STYLES

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from hairbot.commands.args import json_object_option
+from hairbot.files import read_json_object
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,7 +69,7 @@ def run_generate(args: argparse.Namespace) -> int:
     from hairbot.data.config import preset_config
     from hairbot.data.generate import generate_dataset, print_summary
 
-    overrides = {} if args.config is None else json_object_option(args.config, "--config", "GenerateConfig fields")
+    overrides = {} if args.config is None else read_json_object(args.config, "--config", "GenerateConfig fields")
     for key, value in (("worlds", args.worlds), ("strands", args.strands), ("vertices", args.vertices)):
         if value is not None:
             overrides[key] = value

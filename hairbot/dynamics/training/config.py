@@ -18,6 +18,7 @@ from pathlib import Path
 
 from hairbot.dynamics.config import PRESETS as MODEL_PRESETS
 from hairbot.errors import ConfigError, require
+from hairbot.files import read_json_object
 
 RESUMABLE_FIELDS = frozenset(
     {"steps", "device", "num_workers", "log_interval", "checkpoint_interval", "eval_interval", "eval_batches"}
@@ -214,24 +215,12 @@ def load_config(name_or_json: str) -> TrainConfig:
     text = str(name_or_json).strip()
     if text in PRESETS:
         return PRESETS[text]().validate()
-    if text.startswith("{"):
-        source = "inline JSON"
-    else:
-        path = Path(text)
-        if not path.is_file():
-            raise ConfigError(
-                f"--config {text!r}: expected a preset name ({', '.join(PRESETS)}), a JSON file or inline JSON"
-            )
-        try:
-            text, source = path.read_text(), str(path)
-        except OSError as exc:
-            raise ConfigError(f"--config {path}: cannot read it ({exc.strerror or exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"--config {source}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"--config {source}: expected a JSON object of TrainConfig fields, got {type(data).__name__}")
+    if not text.startswith("{") and not Path(text).is_file():
+        raise ConfigError(
+            f"--config {text!r}: expected a preset name ({', '.join(PRESETS)}), a JSON file or inline JSON"
+        )
+    source = "inline JSON" if text.startswith("{") else text
+    data = read_json_object(text, "--config", "TrainConfig fields")
     base = data.pop("preset", None)
     if base is None:
         return TrainConfig.from_dict(data)
