@@ -173,9 +173,7 @@ class ActionSpace:
         polar, azim, heading = (np.radians(p[:, i]) for i in range(3))
         ray = np.stack([np.cos(polar), np.sin(polar) * np.sin(azim), np.sin(polar) * np.cos(azim)], axis=-1)
         surface, normal = scalp_path(ray, self.head, 0.0)  # [B, 3]
-        forward = np.stack([np.zeros_like(azim), np.cos(azim), -np.sin(azim)], axis=-1)  # d ray / d azimuth
-        forward = _unit(forward - (forward * normal).sum(-1, keepdims=True) * normal)
-        comb = _rotate(forward, normal, heading)
+        comb = _rotate(forward_tangent(azim, normal), normal, heading)
         d0 = surface - CRANIUM_CENTER
         radius = np.linalg.norm(d0, axis=-1)
         pivot = _unit(np.cross(d0 / radius[:, None], comb))
@@ -265,6 +263,13 @@ def _as_numpy(params: torch.Tensor | np.ndarray) -> np.ndarray:
     if p.ndim != 2 or p.shape[-1] != len(PARAMETERS) or not np.isfinite(p).all():
         raise ConfigError(f"ActionSpace: expected finite parameters [B, {len(PARAMETERS)}], got shape {p.shape}")
     return p
+
+
+def forward_tangent(azimuth: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The "forward" tangents [..., 3] of `heading_deg` (heading 0): the direction of growing azimuth (rad
+    [...]) projected on the scalp's tangent planes (outward normals [..., 3]), unit."""
+    forward = np.stack([np.zeros_like(azimuth), np.cos(azimuth), -np.sin(azimuth)], axis=-1)  # d ray / d azimuth
+    return _unit(forward - (forward * normal).sum(-1, keepdims=True) * normal)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ import numpy as np
 
 from hairbot.errors import ConfigError, require
 from hairbot.head import CRANIUM_CENTER, default_head
-from hairbot.planning.actions import PARAMETERS, ActionConfig, ActionSpace
+from hairbot.planning.actions import PARAMETERS, ActionConfig, ActionSpace, _unit, forward_tangent
 from hairbot.planning.cost import CostConfig, StrandCost
 from hairbot.planning.planner import PlanningError, PlanResult
 from hairbot.state.grid import HairState
@@ -101,8 +101,7 @@ class ScalpMap:
         surface, normal = scalp_path(rays.reshape(-1, 3), self.head, 0.0)
         self.surface = surface.reshape(rays.shape)  # [P, A, 3] m
         self.normal = normal.reshape(rays.shape)
-        forward = np.stack([np.zeros_like(az), np.cos(az), -np.sin(az)], -1)
-        self.forward = _unit(forward - (forward * self.normal).sum(-1, keepdims=True) * self.normal)
+        self.forward = forward_tangent(az, self.normal)
         self.left = np.cross(self.normal, self.forward)  # heading +90 degrees
         self.grid = grid
         depth = np.arange(1, max(2, math.ceil(config.view_depth_m / grid.voxel_m)) + 1) * grid.voxel_m
@@ -319,7 +318,3 @@ class RuleBasedPlanner:
 def _last(alive: np.ndarray) -> np.ndarray:
     """Index of the last alive step of each row of alive [M, T] (row 0 is always alive)."""
     return alive.shape[1] - 1 - np.argmax(alive[:, ::-1], axis=1)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
