@@ -61,11 +61,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_models(names: str, data_root: Path, device: str) -> dict:
     """{name: model} for --models; "identity" gets the dataset's grid."""
+    from hairbot.data.dataset import dataset_grid
     from hairbot.data.store import read_manifest
     from hairbot.dynamics.learned import LearnedDynamics
     from hairbot.dynamics.protocol import IdentityDynamics
     from hairbot.errors import ConfigError
-    from hairbot.state.grid import GridConfig
 
     chosen = [n.strip() for n in names.split(",") if n.strip()]
     if not chosen:
@@ -73,17 +73,10 @@ def load_models(names: str, data_root: Path, device: str) -> dict:
     models = {}
     for name in chosen:
         if name == "identity":
-            grid = GridConfig(
-                **{k: tuple(v) if isinstance(v, list) else v for k, v in _grid(read_manifest(data_root)).items()}
-            )
-            models[name] = IdentityDynamics(grid=grid)
+            models[name] = IdentityDynamics(grid=dataset_grid(read_manifest(data_root)["config"]))
         else:
             models[name] = LearnedDynamics.load(name, device=device)
     return models
-
-
-def _grid(manifest: dict) -> dict:
-    return manifest["config"]["grid"]
 
 
 def run_dynamics(args: argparse.Namespace) -> int:

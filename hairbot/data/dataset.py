@@ -21,7 +21,7 @@ Errors: a shard the selection needs that is missing, corrupt or unreadable raise
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -39,6 +39,11 @@ from hairbot.stroke import ToolTrack
 Split = Literal["train", "unseen", "all"]
 
 
+def dataset_grid(config: Mapping) -> GridConfig:
+    """The voxel grid of a dataset's states, from its manifest's config (`read_manifest(root)["config"]`)."""
+    return GridConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in config["grid"].items()})
+
+
 class _ShardSet:
     """The shards of a selection: index columns read once, zarr groups opened lazily per process."""
 
@@ -48,7 +53,7 @@ class _ShardSet:
         self.root = Path(root)
         manifest = read_manifest(self.root)
         self.config = manifest["config"]
-        self.grid = GridConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in self.config["grid"].items()})
+        self.grid = dataset_grid(self.config)
         known = tuple(self.config["styles"])
         if styles is not None:
             unknown = sorted(set(styles) - set(known))
