@@ -430,10 +430,8 @@ class Episode:
     def observe(self, strands: np.ndarray | None = None) -> HairState:
         """What the planner sees of strands [S, N, 3] m head frame (None: the scene's): the oracle state, or
         with perception "estimated" the state estimated from the rendered views."""
-        if self.capture is None:
-            return self.truth(strands)
         x = self.scene.hair_positions() if strands is None else strands
-        return self.capture.observe(x).state
+        return self.truth(x) if self.capture is None else self.capture.observe(x).state
 
     def cost(self, state: HairState) -> float:
         """CD_strand of a state to the goal, m (the planner's cost)."""
