@@ -1,7 +1,9 @@
-"""The Warp XPBD strand simulator: stretch, bending and twist constraints, head/comb/inter-strand contacts
-with friction, gravity scheduling, batched worlds."""
+"""The Warp strand simulator: the paper's XPBD strands (stretch, bending and twist constraints) or, with the
+`physical` preset, Cosserat rods with SI `Material`s solved directly per strand; head/comb/inter-strand
+contacts with friction, gravity scheduling, batched worlds."""
 
 from hairbot.sim.config import PRESET_SIZES, PRESETS, SimConfig
+from hairbot.sim.material import Material
 from hairbot.sim.options import SolverOptions
 from hairbot.sim.solver import HairInputError, HairSolver, SolverState, scaled_twist_gap
 
@@ -10,6 +12,7 @@ __all__ = [
     "PRESET_SIZES",
     "HairInputError",
     "HairSolver",
+    "Material",
     "SimConfig",
     "SolverOptions",
     "SolverState",

@@ -2,8 +2,9 @@
 
 `SimConfig.preset("paper")` holds the paper's parameter table (appendix, "Key Simulation Parameters for Hair
 Combing"); `"cpu-small"` is the same solver with fewer iterations, sized for tests and the README demo on
-two CPU cores. Frictions, the tool-contact and gravity-scheduling details are not in the paper's table: the
-values here are ours and documented per field.
+two CPU cores; `"physical"` swaps the paper's strands for Cosserat rods with SI material parameters and a
+direct per-strand solve (`hairbot.sim.physical`, docs/physical.md). Frictions, the tool-contact and
+gravity-scheduling details are not in the paper's table: the values here are ours and documented per field.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from hairbot.errors import ConfigError, require
 from hairbot.stroke import TOOL_LENGTH_M, TOOL_RADIUS_M
 
 GravityMode = Literal["scheduled", "always", "off"]
+StrandModel = Literal["xpbd", "cosserat"]
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -123,6 +125,21 @@ class SimConfig:
     rests while the comb works one region."""
     check_every: int = 10
     """Steps between checks for non-finite positions (each check synchronises with the device)."""
+    head_contacts: bool = True
+    """Collide hair with the head (False: the head is not there for the hair; roots still follow its pose)."""
+    strand_model: StrandModel = "xpbd"
+    """'xpbd': the paper's position-based strands (compliances above, Gauss-Seidel iterations); 'cosserat':
+    Cosserat rods with a material frame per segment, stiffness, mass and damping from each strand's
+    `Material` (SI units), solved directly per strand (`hairbot.sim.physical`). With 'cosserat' the
+    compliances, iterations, relaxation of the angle and stretch constraints, `linear_density`,
+    `force_linear_density`, the follow-the-leader sweep, the comb-segment test and sleeping are unused."""
+    direct_iterations: int = 4
+    """'cosserat': most Newton iterations of the direct per-strand solve per substep (each one block-
+    tridiagonal factorisation); the solve stops earlier once `direct_tolerance` is met."""
+    direct_tolerance: float = 1e-5
+    """'cosserat': the solve of a strand stops once every constraint residual |C + alpha~ lambda| is below
+    this: strain for stretch-shear, rad (Darboux vector residual x joint length) for bend-twist (float32
+    rounding leaves about 1e-6)."""
 
     def validate(self) -> "SimConfig":
         """Check every field's range; raises ConfigError naming the field, what it expects and what it got."""
@@ -153,6 +170,12 @@ class SimConfig:
         need(self.gravity_threshold > 0, "gravity_threshold", "> 0")
         need(self.tool_slip_stretch > 0, "tool_slip_stretch", "> 0")
         need(self.check_every >= 1, "check_every", ">= 1")
+        need(self.head_contacts in (True, False), "head_contacts", "True or False")
+        need(self.strand_model in ("xpbd", "cosserat"), "strand_model", "'xpbd' or 'cosserat'")
+        need(self.direct_iterations >= 1, "direct_iterations", ">= 1")
+        need(self.direct_tolerance > 0, "direct_tolerance", "> 0")
+        if self.strand_model == "cosserat":
+            need(self.max_speed == 0, "max_speed", "0 with strand_model 'cosserat' (no speed cap)")
         return self
 
     @property
@@ -196,8 +219,24 @@ def cpu_small() -> SimConfig:
     return SimConfig(stretch_iterations=8, bending_iterations=4, twist_iterations=4, particle_radius=0.002).validate()
 
 
-PRESETS = {"paper": paper, "cpu-small": cpu_small}
+def physical() -> SimConfig:
+    """Cosserat strands with material parameters in SI units, solved directly per strand: the paper's dt
+    0.01 with 5 substeps, gravity -9.81, no velocity decay (damping is the material's, per strain rate),
+    gravity always on, no speed cap, no sleeping, the paper's particle size and contacts. Sized for the
+    paper's hair (`PRESET_SIZES`)."""
+    return SimConfig(
+        strand_model="cosserat",
+        gravity=(0.0, 0.0, -9.81),
+        damping=1.0,
+        gravity_mode="always",
+        max_speed=0.0,
+        rest_speed=0.0,
+        sleep_at_rest=False,
+    ).validate()
+
+
+PRESETS = {"paper": paper, "cpu-small": cpu_small, "physical": physical}
 """Simulator presets by name: functions returning a validated `SimConfig`."""
 
-PRESET_SIZES = {"cpu-small": (200, 32), "paper": (2000, 100)}
+PRESET_SIZES = {"cpu-small": (200, 32), "paper": (2000, 100), "physical": (2000, 100)}
 """(strands, vertices per strand) of the hair each simulator preset is sized for."""

@@ -12,6 +12,10 @@ from hairbot.sim import kernels
 from hairbot.sim.config import SimConfig
 from hairbot.sim.rest_data import distance_grid_bounds, root_hair
 
+NO_HEAD_CLEARANCE_M = 1.0e3
+"""Distance of every point from the head where `SimConfig.head_contacts` is off: a grid of this constant never
+reports a contact."""
+
 
 def strand_solve_params(cfg: SimConfig) -> kernels.StrandSolveParams:
     """The per-strand constraint solve's constants (the config does not change)."""
@@ -42,17 +46,18 @@ def head_collider(head: HeadModel, rest: np.ndarray, cfg: SimConfig, device) -> 
     A particle's contact distance to the head is the particle radius, but never more than its clearance in the
     rest shape: vertices near the roots sit closer to the scalp than a radius, and pushing them out at the first
     step would stretch the short root segments many times over. Hair may not get closer to the head than it
-    started, or than the radius."""
+    started, or than the radius. With `head_contacts` off the grid is a constant far distance."""
     P = rest.size // 3
     collider = kernels.HeadCollider()
-    collider.sdf = wp.array(head.sdf_grid, dtype=float, device=device)
+    grid = head.sdf_grid if cfg.head_contacts else np.full_like(head.sdf_grid, NO_HEAD_CLEARANCE_M)
+    collider.sdf = wp.array(grid, dtype=float, device=device)
     collider.origin = wp.vec3(*head.origin)
     collider.inv_voxel = 1.0 / head.voxel
     clearance = head.sdf(rest.reshape(-1, 3))
     margin = np.clip(clearance, 0.0, cfg.particle_radius).astype(np.float32)
     collider.margin = wp.array(np.ascontiguousarray(margin).reshape(-1), dtype=float, device=device)
     collider.slack = wp.zeros(P, dtype=float, device=device)
-    collider.lipschitz, collider.boundary_clearance = distance_grid_bounds(head.sdf_grid, head.voxel)
+    collider.lipschitz, collider.boundary_clearance = distance_grid_bounds(grid, head.voxel)
     collider.friction = cfg.head_friction
     return collider
 

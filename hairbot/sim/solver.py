@@ -27,6 +27,7 @@ from hairbot.sim.config import SimConfig
 from hairbot.sim.frames import matrix, pose7
 from hairbot.sim.inputs import HairInputError, check_poses, check_positions, scaled_twist_gap, world_gaps
 from hairbot.sim.launch import launch_step
+from hairbot.sim.material import Material
 from hairbot.sim.options import SolverOptions, with_legacy_keywords
 from hairbot.sim.rest_data import strand_angles
 
@@ -55,6 +56,7 @@ class SolverState:
     head_pose: np.ndarray  # [W, 7] (px, py, pz, qx, qy, qz, qw)
     tool: np.ndarray  # [W, 7] (tip xyz, axis xyz, active)
     steps: int
+    rods: dict | None = None  # Cosserat strands only: root-relative positions, frames, angular velocities
 
 
 class HairSolver:
@@ -66,7 +68,9 @@ class HairSolver:
     `scaled_twist_gap`); None takes `config.twist_gap`. head: the head model (None: `default_head()`).
     device: a Warp device ("cpu", "cuda:0"; None: Warp's default). T_world_head: [4, 4] or [B, 4, 4], the
     heads' initial poses (None: identity). options: how the kernels run (`SolverOptions`); its fields are
-    also accepted as keyword arguments (deprecated).
+    also accepted as keyword arguments (deprecated). material: with `SimConfig.strand_model` 'cosserat',
+    one `Material` for every strand, one per strand or one per strand of every world (None: the default
+    wisp, `hairbot.sim.material.WISP`).
     """
 
     def __init__(
@@ -79,6 +83,7 @@ class HairSolver:
         device: str | None = None,
         T_world_head: np.ndarray | None = None,
         options: SolverOptions | None = None,
+        material: Material | Sequence[Material] | None = None,
         **legacy_options,
     ):
         self.config = (config or SimConfig.preset("cpu-small")).validate()
@@ -99,6 +104,14 @@ class HairSolver:
         share[..., 1:] += 0.5 * seg
         inv_mass = 1.0 / (cfg.linear_density * share)
         inv_mass[..., : cfg.pinned_vertices] = 0.0
+        self.rods = None
+        if cfg.strand_model == "cosserat":
+            from hairbot.sim.physical.rods import CosseratRods
+
+            self.rods = CosseratRods(rest, material, cfg, cfg.pinned_vertices, wp.get_device(device))
+            inv_mass = self.rods.inv_mass64.reshape(W, S, N)
+        elif material is not None:
+            raise ConfigError("material: used only with SimConfig.strand_model 'cosserat' (the physical preset)")
         rest_length = np.zeros((W, S, N))
         rest_length[..., :-1] = seg
         rest_bend = strand_angles(rest, 1)
@@ -264,16 +277,19 @@ class HairSolver:
     def step(self) -> None:
         """Advance every world by `config.dt` (paused worlds stand still). Raises SimulationDiverged on a
         non-finite state."""
+        launch = launch_step
+        if self.rods is not None:
+            from hairbot.sim.physical.rods import launch_rod_step as launch
         if self._use_graph:
             if self._graph is None:
-                launch_step(self)  # compile kernels before capturing
+                launch(self)  # compile kernels before capturing
                 with wp.ScopedCapture(device=self.device) as capture:
-                    launch_step(self)
+                    launch(self)
                 self._graph = capture.graph
             else:
                 wp.capture_launch(self._graph)
         else:
-            launch_step(self)
+            launch(self)
         self.steps += 1
         if self.steps % self.config.check_every == 0:
             self.check_finite()
@@ -303,7 +319,12 @@ class HairSolver:
         else:
             raise ConfigError(f"frame must be 'head' or 'world', got {frame!r}")
         shape = (self.num_strands, self.num_vertices, 3)
-        if worlds is None:
+        if self.rods is not None:  # root-relative state: finer than the absolute float32 copy
+            index = list(range(self.num_worlds)) if worlds is None else [int(w) for w in worlds]
+            if not all(0 <= w < self.num_worlds for w in index):
+                raise ConfigError(f"worlds must lie in 0..{self.num_worlds - 1}, got {index}")
+            x = self.rods.positions_solver().reshape(self.num_worlds, *shape)[index]
+        elif worlds is None:
             index = list(range(self.num_worlds))
             x = self.x.numpy().reshape(self.num_worlds, *shape)
         else:
@@ -367,6 +388,7 @@ class HairSolver:
             head_pose=self.head_pose1.numpy().copy(),
             tool=tool,
             steps=self.steps,
+            rods=None if self.rods is None else self.rods.get(),
         )
 
     def set_state(self, state: SolverState) -> None:
@@ -375,6 +397,10 @@ class HairSolver:
         if state.positions.shape != shape:
             raise HairInputError(f"state positions shape {state.positions.shape} != solver shape {shape}")
         self.x.assign(state.positions.reshape(-1, 3))
+        if self.rods is not None:
+            if state.rods is None:
+                raise HairInputError("state holds no Cosserat rod state (taken from an 'xpbd' solver)")
+            self.rods.set(state.rods)
         self.v.assign(state.velocities.reshape(-1, 3))
         self.gravity_on.assign(state.gravity_on.reshape(-1))
         # A strand given velocities is no longer at rest.

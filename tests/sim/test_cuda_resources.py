@@ -42,6 +42,7 @@ def test_reads_registers_and_code_size_of_every_kernel(tmp_path):
 def test_a_package_stands_for_its_modules_that_hold_kernels():
     tool = load_tool()
     assert tool.kernel_modules("hairbot.sim.kernels") == [
+        "hairbot.sim.kernels.direct_solve",
         "hairbot.sim.kernels.step",
         "hairbot.sim.kernels.strand_solve",
     ]
