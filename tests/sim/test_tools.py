@@ -126,3 +126,27 @@ def test_contact_workload_counts_match_brute_force_pairs(radius, vertices):
     assert stats["within_2r"]["mean"] == pytest.approx(within[moving].sum(axis=1).mean(), rel=1e-6)
     assert stats["contacts"]["mean"] == pytest.approx(touching[moving].sum(axis=1).mean(), rel=1e-6)
     assert stats["candidates"]["mean"] >= stats["within_2r"]["mean"]
+
+
+def test_bench_peers_runs_at_tiny_size_and_skips_missing_peers(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from hairbot.assets import REPO_ROOT
+
+    out = tmp_path / "peers.json"
+    run = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "tools" / "bench_peers.py"), "--strands", "2", "--presets", "physical"]
+        + ["--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    report = json.loads(out.read_text())
+    dynamic = [r for r in report["rows"] if "tip_error" in r]
+    assert len(dynamic) == 2 and dynamic[0]["tip_error"] < 0.02 and dynamic[1]["tip_error"] < 0.05
+    assert all(abs(r["sag_ratio"] - 1.0) < 0.02 for r in report["rows"] if "sag_ratio" in r)
+    for peer in report["peers"]:
+        assert peer["installed"] or f"{peer['peer']}: skipped" in run.stdout
