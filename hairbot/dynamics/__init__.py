@@ -1,7 +1,7 @@
 """Learned volumetric hair dynamics (paper: "Hair Combing Dynamics Modeling"): the model interface
-(`DynamicsModel.predict(states, motions)`), the identity model, and the learned model: the 3D VQ-VAE-2 state
-autoencoder with the ControlNet motion path and the V-FiLM baseline (`LearnedDynamics`, saved as safetensors +
-config.json)."""
+(`DynamicsModel.predict(states, motions)`), the identity model, and the learned models (`LearnedDynamics`, saved
+as safetensors + config.json): the 3D VQ-VAE-2 state autoencoder with the ControlNet motion path, and the
+baselines V-FiLM, V-1layer (single-level VQ), V-UNet and PC-GNN (presets: `hairbot.dynamics.presets`)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,13 @@ _WHERE = {
     "LatentEditor": ".editing",
     "ControlNetDynamics": ".controlnet",
     "FiLMDynamics": ".film",
+    "VUNetConfig": ".baseline_config",
+    "PointGNNConfig": ".baseline_config",
+    "model_preset": ".presets",
+    "DynamicsNetwork": ".network",
+    "VUNetDynamics": ".vunet",
+    "PointGNNDynamics": ".pcgnn",
+    "PointLossConfig": ".point_losses",
     "LossConfig": ".losses",
     "hair_losses": ".losses",
     "LearnedDynamics": ".learned",

@@ -26,7 +26,7 @@ from hairbot.dynamics.config import AutoencoderConfig
 from hairbot.dynamics.losses import LossConfig, hair_losses
 from hairbot.dynamics.quantize import ProjectedQuantizer, Quantized
 from hairbot.errors import ConfigError
-from hairbot.state.grid import HairState, canonical_sign
+from hairbot.state.grid import GridConfig, HairState, canonical_sign
 
 STATE_CHANNELS = 4
 """Input channels of a state: occupancy, then the orientation's x, y, z."""
@@ -76,6 +76,38 @@ def state_inputs(states: HairState) -> torch.Tensor:
     return torch.cat([occ[:, None].float(), ori.movedim(-1, 1).float()], dim=1)
 
 
+def volume_inputs(x: HairState | torch.Tensor, grid: GridConfig, where: str, device: torch.device) -> torch.Tensor:
+    """States (or a network input) as the network input [B, 4, X, Y, Z] float32 on `device`; ConfigError naming
+    `where` unless they are on `grid`."""
+    if isinstance(x, HairState):
+        if x.grid != grid:
+            raise ConfigError(
+                f"{where}: the states' grid {x.grid.shape} at {x.grid.voxel_m} m differs from the "
+                f"model's {grid.shape} at {grid.voxel_m} m"
+            )
+        x = state_inputs(x)
+    expected = (STATE_CHANNELS, *grid.shape)
+    if x.dim() != 5 or tuple(x.shape[1:]) != expected:
+        shape = ", ".join(map(str, expected))
+        raise ConfigError(f"{where}: expected input [B, {shape}], got {tuple(x.shape)}")
+    return x.to(device, torch.float32)
+
+
+def output_from_channels(y: torch.Tensor) -> StateOutput:
+    """A decoder's output [B, 4, X, Y, Z] -> occupancy logits (channel 0) and the unit, sign-canonical
+    orientation of channels 1-3."""
+    ori = y[:, 1:4].movedim(1, -1)  # [B, X, Y, Z, 3]
+    ori = canonical_sign(ori / ori.norm(dim=-1, keepdim=True).clamp_min(1e-6))
+    return StateOutput(occupancy_logits=y[:, 0], orientation=ori)
+
+
+def state_from_output(out: StateOutput, grid: GridConfig, threshold: float = 0.5) -> HairState:
+    """A `HairState` on `grid`: occupied where sigmoid(logit) > threshold, the predicted orientation there."""
+    occ = torch.sigmoid(out.occupancy_logits.detach()) > threshold
+    ori = torch.where(occ[..., None], out.orientation.detach().float(), 0.0)
+    return HairState(occupancy=occ, orientation=ori.contiguous(), grid=grid)
+
+
 def targets_from_inputs(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(occupancy [B, X, Y, Z] bool, orientation [B, X, Y, Z, 3]) of a network input x [B, 4, X, Y, Z]."""
     return x[:, 0] > 0.5, x[:, 1:4].movedim(1, -1)
@@ -110,18 +142,7 @@ class HairAutoencoder(nn.Module):
 
     def inputs(self, x: HairState | torch.Tensor) -> torch.Tensor:
         """x as the network input [B, 4, X, Y, Z] on the model's device, checking the grid."""
-        if isinstance(x, HairState):
-            if x.grid != self.config.grid:
-                raise ConfigError(
-                    f"HairAutoencoder: the states' grid {x.grid.shape} at {x.grid.voxel_m} m differs from the "
-                    f"model's {self.config.grid.shape} at {self.config.grid.voxel_m} m"
-                )
-            x = state_inputs(x)
-        expected = (STATE_CHANNELS, *self.config.grid.shape)
-        if x.dim() != 5 or tuple(x.shape[1:]) != expected:
-            shape = ", ".join(map(str, expected))
-            raise ConfigError(f"HairAutoencoder: expected input [B, {shape}], got {tuple(x.shape)}")
-        return x.to(next(self.parameters()).device, torch.float32)
+        return volume_inputs(x, self.config.grid, "HairAutoencoder", next(self.parameters()).device)
 
     def encode(self, x: HairState | torch.Tensor) -> Latents:
         """States -> (h_bottom [B, D1, *V1], h_top [B, D2, *V2] or None)."""
@@ -142,10 +163,7 @@ class HairAutoencoder(nn.Module):
         z = quantized.bottom.quantized
         if quantized.top is not None:
             z = torch.cat([z, self.upsample_top(quantized.top.quantized)], dim=1)  # [B, 2d, *V1]
-        y = self.decoder(z)  # [B, 4, *V0]
-        ori = y[:, 1:4].movedim(1, -1)  # [B, X, Y, Z, 3]
-        ori = canonical_sign(ori / ori.norm(dim=-1, keepdim=True).clamp_min(1e-6))
-        return StateOutput(occupancy_logits=y[:, 0], orientation=ori)
+        return output_from_channels(self.decoder(z))  # [B, 4, *V0] -> occupancy logits, orientation
 
     def forward(
         self, x: HairState | torch.Tensor, loss: LossConfig = LossConfig()
@@ -160,9 +178,7 @@ class HairAutoencoder(nn.Module):
 
     def to_state(self, out: StateOutput, threshold: float = 0.5) -> HairState:
         """A `HairState` on the model's grid: occupied where sigmoid(logit) > threshold, orientation there."""
-        occ = torch.sigmoid(out.occupancy_logits.detach()) > threshold
-        ori = torch.where(occ[..., None], out.orientation.detach().float(), 0.0)
-        return HairState(occupancy=occ, orientation=ori.contiguous(), grid=self.config.grid)
+        return state_from_output(out, self.config.grid, threshold)
 
     def freeze(self) -> HairAutoencoder:
         """Every parameter requires_grad=False, every codebook non-updating, eval mode."""

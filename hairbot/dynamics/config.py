@@ -6,7 +6,10 @@ key poses; contact radius 3 voxels. The paper leaves the residual widths, the mo
 fusion's heads open: the values here are ours and documented per field.
 
 `DynamicsModelConfig.preset(name)`: "paper", "cpu-small" (32 x 32 x 64 voxels of 10.5 mm over the same head
-box as `GridConfig()`, narrow widths; for CPU training and tests of the pipeline) and "tiny" (unit tests).
+box as `GridConfig()`, narrow widths; for CPU training and tests of the pipeline) and "tiny" (unit tests); the
+latent-editing baselines of each size: "v-film-<size>" (the V-FiLM motion path on the same autoencoder) and
+"v-1layer-<size>" (the paper's hierarchy ablation V-1layer: one level, one codebook). The baselines that do not
+edit a pre-trained latent space (V-UNet, PC-GNN) have their own configs: `hairbot.dynamics.baseline_config`.
 `to_json()` / `from_json()` round-trip every field; unknown keys are rejected.
 """
 
@@ -321,5 +324,39 @@ def tiny() -> DynamicsModelConfig:
     ).validate()
 
 
-PRESETS = {"paper": paper, "cpu-small": cpu_small, "tiny": tiny}
-"""Dynamics model presets by name: functions returning a validated `DynamicsModelConfig`."""
+def film(base: DynamicsModelConfig) -> DynamicsModelConfig:
+    """The V-FiLM baseline of a size: `base` with the FiLM motion path (its autoencoder unchanged, so the same
+    pretrain run serves both)."""
+    return base.replace(controlnet=dataclasses.replace(base.controlnet, conditioning="film"))
+
+
+def one_level(base: DynamicsModelConfig, shape: tuple[int, int, int], channels: int, residual: int, codes: int):
+    """The V-1layer ablation of a size (paper, appendix "Ablation Study on Hierarchical Model Structure"): no
+    bottom level; V0 is encoded straight to the top level's resolution `shape` with `channels` (D2), one codebook
+    of `codes` entries (the paper: 8 x 8 x 16, d 32, 4096 codes), the motion path editing it there."""
+    ae = base.autoencoder
+    single = dataclasses.replace(
+        ae,
+        bottom_shape=shape,
+        bottom_channels=channels,
+        residual_channels=residual,
+        bottom_codes=dataclasses.replace(ae.bottom_codes, num_codes=codes),
+        hierarchical=False,
+    )
+    return base.replace(autoencoder=single)
+
+
+PRESETS = {
+    "paper": paper,
+    "cpu-small": cpu_small,
+    "tiny": tiny,
+    "v-film-paper": lambda: film(paper()),
+    "v-film-cpu-small": lambda: film(cpu_small()),
+    "v-film-tiny": lambda: film(tiny()),
+    "v-1layer-paper": lambda: one_level(paper(), (8, 8, 16), 512, 128, 4096),
+    "v-1layer-cpu-small": lambda: one_level(cpu_small(), (4, 4, 8), 64, 32, 512),
+    "v-1layer-tiny": lambda: one_level(tiny(), (2, 2, 4), 16, 8, 16),
+}
+"""Dynamics model presets by name: functions returning a validated `DynamicsModelConfig`. V-1layer's widths
+at the smaller sizes follow the paper's (the single level takes the top level's resolution and width, D2, with
+twice the top codebook's entries); its residual width is that of the top level (2 x residual_channels)."""

@@ -12,24 +12,18 @@ from __future__ import annotations
 import abc
 
 import torch
-from torch import nn
 
 from hairbot.dynamics.autoencoder import HairAutoencoder, Latents, QuantizedLatents, StateOutput, targets_from_inputs
 from hairbot.dynamics.config import DynamicsModelConfig
 from hairbot.dynamics.losses import LossConfig, hair_losses
+from hairbot.dynamics.network import VolumetricNetwork, motion_inputs
 from hairbot.errors import ConfigError
 from hairbot.state.grid import HairState
 
-
-def motion_inputs(motion_map: torch.Tensor) -> torch.Tensor:
-    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j])."""
-    if motion_map.dim() != 6 or motion_map.shape[-1] != 2:
-        raise ConfigError(f"motion map: expected [B, X, Y, Z, K, 2], got {tuple(motion_map.shape)}")
-    b, x, y, z, k, _ = motion_map.shape
-    return motion_map.float().permute(0, 4, 5, 1, 2, 3).reshape(b, 2 * k, x, y, z)
+__all__ = ["LatentEditor", "motion_inputs"]
 
 
-class LatentEditor(nn.Module, abc.ABC):
+class LatentEditor(VolumetricNetwork):
     """A frozen-able autoencoder plus a motion path that edits its latents."""
 
     def __init__(self, config: DynamicsModelConfig, autoencoder: HairAutoencoder | None = None):
@@ -59,20 +53,12 @@ class LatentEditor(nn.Module, abc.ABC):
             self.autoencoder.eval()
         return self
 
-    def trainable_parameters(self) -> list[nn.Parameter]:
-        """Parameters that require a gradient (after `freeze_pretrained`: the motion path's)."""
-        return [p for p in self.parameters() if p.requires_grad]
-
-    def motion_map_inputs(self, motion_map: torch.Tensor) -> torch.Tensor:
-        """The motion map as the network input [B, 2K, *V0] on the model's device, checking its shape."""
-        m = motion_inputs(motion_map)
-        expected = (2 * self.config.motion.num_poses, *self.config.grid.shape)
-        if tuple(m.shape[1:]) != expected:
-            raise ConfigError(
-                f"{type(self).__name__}: expected a motion map [B, {', '.join(map(str, self.config.grid.shape))}, "
-                f"{self.config.motion.num_poses}, 2], got {tuple(motion_map.shape)}"
-            )
-        return m.to(next(self.parameters()).device)
+    @property
+    def display_name(self) -> str:
+        """ "dymo" (ControlNet), "v-film"; "v-1layer" for the single-level ablation (ControlNet on one level)."""
+        if not self.config.autoencoder.hierarchical and self.config.controlnet.conditioning == "controlnet":
+            return "v-1layer"
+        return {"controlnet": "dymo", "film": "v-film"}[self.config.controlnet.conditioning]
 
     def forward(
         self,

@@ -1,6 +1,8 @@
-"""The learned volumetric dynamics model behind the `DynamicsModel` interface (paper: "Hair Combing Dynamics
-Modeling"): key tool poses -> motion map on the model's device (`motion_map_from_poses`) -> ControlNet (or V-FiLM)
-model under `torch.no_grad()` -> thresholded `HairState` on the model's grid.
+"""The learned dynamics models behind the `DynamicsModel` interface (paper: "Hair Combing Dynamics Modeling"):
+key tool poses -> the network's `predict_next` under `torch.no_grad()` (`hairbot.dynamics.network`; the
+volumetric ones: motion map on the model's device (`motion_map_from_poses`) -> ControlNet, V-FiLM, V-1layer or
+V-UNet -> thresholded occupancy; PC-GNN: points of the state -> graph rollout -> voxelized points) ->
+`HairState` on the model's grid.
 
 Memory: the dense motion map is [B, X, Y, Z, K, 2] float32, 64 MiB per motion on the paper's grid with K = 16;
 `max_batch` bounds how many motions run at once (the planner's batches are split into chunks of it).
@@ -13,21 +15,20 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hairbot.dynamics.config import DynamicsModelConfig
-from hairbot.dynamics.editing import LatentEditor
+from hairbot.dynamics.network import DynamicsNetwork
+from hairbot.dynamics.presets import ModelConfig, model_preset
 from hairbot.dynamics.protocol import DynamicsModel, Motions
 from hairbot.dynamics.weights import build_model, load_model, save_model
 from hairbot.errors import ConfigError
 from hairbot.state.grid import HairState
-from hairbot.state.motion import motion_map_from_poses
 
 
 class LearnedDynamics(DynamicsModel):
-    """A trained `LatentEditor` (ControlNet model or V-FiLM) as a `DynamicsModel`."""
+    """A trained `DynamicsNetwork` (ControlNet model, V-FiLM, V-1layer, V-UNet or PC-GNN) as a `DynamicsModel`."""
 
-    def __init__(self, model: LatentEditor, threshold: float = 0.5, max_batch: int = 16):
-        if not isinstance(model, LatentEditor):
-            raise ConfigError(f"LearnedDynamics: expected a LatentEditor, got {type(model).__name__}")
+    def __init__(self, model: DynamicsNetwork, threshold: float = 0.5, max_batch: int = 16):
+        if not isinstance(model, DynamicsNetwork):
+            raise ConfigError(f"LearnedDynamics: expected a DynamicsNetwork, got {type(model).__name__}")
         if not (0.0 < threshold < 1.0) or max_batch < 1:
             raise ConfigError(
                 f"LearnedDynamics: expected threshold in (0, 1) and max_batch >= 1, got {threshold}, {max_batch}"
@@ -39,19 +40,20 @@ class LearnedDynamics(DynamicsModel):
         """Motions run through the network at once."""
         self.grid = model.config.grid
         self.motion = model.config.motion
-        self.name = {"controlnet": "dymo", "film": "v-film"}[model.config.controlnet.conditioning]
+        self.name = model.display_name
 
     @classmethod
-    def from_config(cls, config: DynamicsModelConfig | str, **kwargs) -> LearnedDynamics:
-        """An untrained model of a config or preset name (tests, training from scratch)."""
+    def from_config(cls, config: ModelConfig | str, **kwargs) -> LearnedDynamics:
+        """An untrained model of a config or preset name (`hairbot.dynamics.presets`; tests, training from
+        scratch)."""
         if isinstance(config, str):
-            config = DynamicsModelConfig.preset(config)
+            config = model_preset(config)
         return cls(build_model(config).freeze_pretrained().eval(), **kwargs)
 
     @classmethod
     def load(cls, name_or_path: str | Path, device: str | torch.device = "cpu", **kwargs) -> LearnedDynamics:
         """A saved model (`hairbot.dynamics.weights`): a folder path, a `hairbot train` run folder or a shipped name
-        ("cpu-small")."""
+        ("cpu-small"); any architecture (`hairbot.dynamics.presets.ARCHITECTURES`)."""
         return cls(load_model(name_or_path, device), **kwargs)
 
     def save(self, folder: str | Path) -> Path:
@@ -59,7 +61,7 @@ class LearnedDynamics(DynamicsModel):
         return save_model(self.model, folder)
 
     @property
-    def config(self) -> DynamicsModelConfig:
+    def config(self) -> ModelConfig:
         """The network's config."""
         return self.model.config
 
@@ -75,9 +77,9 @@ class LearnedDynamics(DynamicsModel):
                 chunks = []
                 for lo in range(0, motions.batch, self.max_batch):
                     part = slice(lo, lo + self.max_batch)
-                    motion = motion_map_from_poses(motions.tips[part], motions.axes[part], self.grid, self.motion)
-                    out, _ = self.model(states[part], motion)
-                    chunks.append(self.model.autoencoder.to_state(out, self.threshold))
+                    chunks.append(
+                        self.model.predict_next(states[part], motions.tips[part], motions.axes[part], self.threshold)
+                    )
         finally:
             self.model.train(was_training)
         if len(chunks) == 1:

@@ -1,5 +1,7 @@
 """Saved learned dynamics models: a folder with `model.safetensors` (every parameter and buffer, codebooks
-included) and `config.json` beside it ({"format", "version", "model": `DynamicsModelConfig.to_json()`}).
+included) and `config.json` beside it ({"format", "version", "architecture", "model": the config's `to_json()`};
+"architecture" names the config class, `hairbot.dynamics.presets.ARCHITECTURES`; files without it, written
+before the baselines, are "latent-editing").
 
 Loading never unpickles (safetensors holds raw tensors; the config is JSON). Every problem - a missing folder or
 file, unreadable JSON, unknown config keys, a truncated or corrupt tensor file, tensors whose names or shapes do
@@ -18,8 +20,8 @@ from safetensors.torch import load as load_safetensors
 from safetensors.torch import save as save_safetensors
 
 from hairbot.assets import REPO_ROOT
-from hairbot.dynamics.config import DynamicsModelConfig
-from hairbot.dynamics.editing import LatentEditor
+from hairbot.dynamics.network import DynamicsNetwork
+from hairbot.dynamics.presets import ModelConfig, architecture_of, config_from_json
 from hairbot.errors import ConfigError, HairbotError
 from hairbot.files import atomic_write
 
@@ -45,8 +47,19 @@ class WeightFileError(HairbotError):
         super().__init__(f"{self.path}: {problem}")
 
 
-def build_model(config: DynamicsModelConfig, autoencoder=None) -> LatentEditor:
-    """The untrained `LatentEditor` that `config.controlnet.conditioning` names (ControlNet or V-FiLM)."""
+def build_model(config: ModelConfig, autoencoder=None) -> DynamicsNetwork:
+    """The untrained network of a config: for a `DynamicsModelConfig` the `LatentEditor` that
+    `controlnet.conditioning` names (ControlNet or V-FiLM; one level when not hierarchical, V-1layer), built on
+    `autoencoder` if given; V-UNet for a `VUNetConfig`; PC-GNN for a `PointGNNConfig`."""
+    architecture = architecture_of(config)
+    if architecture == "v-unet":
+        from hairbot.dynamics.vunet import VUNetDynamics
+
+        return VUNetDynamics(config)
+    if architecture == "pc-gnn":
+        from hairbot.dynamics.pcgnn import PointGNNDynamics
+
+        return PointGNNDynamics(config)
     from hairbot.dynamics.controlnet import ControlNetDynamics
     from hairbot.dynamics.film import FiLMDynamics
 
@@ -54,13 +67,18 @@ def build_model(config: DynamicsModelConfig, autoencoder=None) -> LatentEditor:
     return kind(config, autoencoder)
 
 
-def save_model(model: LatentEditor, folder: str | Path) -> Path:
+def save_model(model: DynamicsNetwork, folder: str | Path) -> Path:
     """Write `folder/model.safetensors` and `folder/config.json`; returns the folder."""
     folder = Path(folder)
     tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     data = save_safetensors(tensors, metadata={"format": FILE_FORMAT, "version": str(FILE_VERSION)})
     atomic_write(folder / WEIGHTS_FILE, lambda f: f.write(data))
-    meta = {"format": FILE_FORMAT, "version": FILE_VERSION, "model": model.config.to_json()}
+    meta = {
+        "format": FILE_FORMAT,
+        "version": FILE_VERSION,
+        "architecture": architecture_of(model.config),
+        "model": model.config.to_json(),
+    }
     text = json.dumps(meta, indent=2) + "\n"
     atomic_write(folder / CONFIG_FILE, lambda f: f.write(text.encode()))
     return folder
@@ -84,8 +102,8 @@ def resolve(name_or_path: str | Path) -> Path:
     raise WeightFileError(path, "no such folder")
 
 
-def read_config(folder: Path) -> DynamicsModelConfig:
-    """The `DynamicsModelConfig` in folder/config.json."""
+def read_config(folder: Path) -> ModelConfig:
+    """The model config in folder/config.json (of its "architecture"; none: latent-editing)."""
     path = folder / CONFIG_FILE
     if not path.is_file():
         raise WeightFileError(path, "missing (a saved model holds config.json beside model.safetensors)")
@@ -99,7 +117,7 @@ def read_config(folder: Path) -> DynamicsModelConfig:
     if meta.get("version") != FILE_VERSION:
         raise WeightFileError(path, f"expected version {FILE_VERSION}, found {meta.get('version')!r}")
     try:
-        return DynamicsModelConfig.from_json(meta.get("model"))
+        return config_from_json(meta.get("architecture", "latent-editing"), meta.get("model"))
     except ConfigError as exc:
         raise WeightFileError(path, f"invalid model config: {exc}") from None
 
@@ -137,7 +155,7 @@ def check_tensors(path: Path, expected: dict[str, torch.Tensor], found: dict[str
             )
 
 
-def load_model(name_or_path: str | Path, device: str | torch.device = "cpu") -> LatentEditor:
+def load_model(name_or_path: str | Path, device: str | torch.device = "cpu") -> DynamicsNetwork:
     """The saved model in a folder (see `resolve`), in eval mode, its pre-trained part frozen."""
     folder = resolve(name_or_path)
     if not folder.is_dir():
