@@ -4,11 +4,16 @@
     hairbot train pretrain --config pretrain-cpu --data out/data --out out/pre
     hairbot train dynamics --config '{"preset": "dynamics-cpu", "pretrained": "out/pre"}' --data out/data --out out/dyn
     hairbot train pretrain --config pretrain --data DIR --out RUN --device cuda --resume
+    hairbot train v-unet --config v-unet-cpu --data out/data --out out/vunet            # baselines, end to end
+    hairbot train pc-gnn --config pc-gnn-cpu --data out/data --out out/pcgnn
+    hairbot train pretrain --config '{"preset": "pretrain-cpu", "model": "v-1layer-cpu-small"}' ...  # V-1layer
     torchrun --standalone --nproc-per-node 2 -m hairbot.cli train toy --out out/toy2
 
---config is a preset name (toy, pretrain-cpu, pretrain, dynamics-cpu, dynamics), a JSON file of TrainConfig
-fields or an inline JSON object; {"preset": NAME, ...} overrides a preset. Its `model` names the dynamics model
-preset (cpu-small, paper, tiny): the dataset must be on that model's grid (cpu-small: generate it with
+--config is a preset name (toy, pretrain-cpu, pretrain, dynamics-cpu, dynamics, v-unet-cpu, v-unet, pc-gnn-cpu,
+pc-gnn), a JSON file of TrainConfig fields or an inline JSON object; {"preset": NAME, ...} overrides a preset.
+Its `model` names the dynamics model preset (`hairbot.dynamics.presets`: cpu-small, paper, tiny; the
+baselines v-film-SIZE and v-1layer-SIZE for pretrain/dynamics, v-unet-SIZE for v-unet, pc-gnn-SIZE for
+pc-gnn): the dataset must be on that model's grid (cpu-small: generate it with
 --config holding {"grid": {"shape": [32, 32, 64], "voxel_m": 0.0105, "origin_m": [-0.168, -0.184, -0.5]}};
 paper: the default grid). --steps and --device override the
 config; a resumed run may change them (and the log/checkpoint/eval intervals), nothing else. The run folder
@@ -22,16 +27,22 @@ import json
 import sys
 from pathlib import Path
 
-PHASE_NAMES = ("toy", "pretrain", "dynamics")
+PHASE_NAMES = ("toy", "pretrain", "dynamics", "v-unet", "pc-gnn")
 """hairbot.dynamics.training.PHASES, named here so that building the parser does not import torch."""
-DEFAULT_CONFIGS = {"toy": "toy", "pretrain": "pretrain-cpu", "dynamics": "dynamics-cpu"}
+DEFAULT_CONFIGS = {
+    "toy": "toy",
+    "pretrain": "pretrain-cpu",
+    "dynamics": "dynamics-cpu",
+    "v-unet": "v-unet-cpu",
+    "pc-gnn": "pc-gnn-cpu",
+}
 """--config of each phase when not given."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="train the learned dynamics: pretrain, then dynamics (toy checks the plumbing)",
+        help="train the learned dynamics: pretrain, then dynamics; the v-unet and pc-gnn baselines (toy: plumbing)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -18,8 +18,9 @@ RoboCraft rolls its model out one tool step at a time; here one rollout step per
 R and N are one linear layer + ReLU each (RoboCraft's propagators); the predictor D is a layer norm and a 2-layer
 MLP whose last layer starts at zero, so the untrained model is the identity (ours: a random one throws points
 metres away over 15 steps; without the norm, the residual effects grow over the propagation steps and a small
-weight change moves every point by centimetres per rollout step). Memory: every propagation step keeps [B, P, neighbours, H] for the backward pass; 150 of them
-per sample at the paper's K and steps (B 8, H 128: about 5 GiB in float32).
+weight change moves every point by centimetres per rollout step). Memory: every propagation step keeps about two
+[B, P, neighbours, H] tensors for the backward pass, 150 steps per sample at the paper's K and step count:
+about 3 GiB per sample at H 128 in float32 (estimate, not measured; bf16 autocast halves it).
 
 c, h: the grid box's centre and half extent (positions in [-1, 1]); r: `radius_m`. The predicted points become
 a `HairState` by `voxelize_points_torch` (occupancy where a point falls, structure-tensor orientation). Losses:

@@ -21,6 +21,8 @@ _WHERE = {
     "ToyDataset": ".toy",
     "PretrainTask": ".hair_tasks",
     "DynamicsTask": ".hair_tasks",
+    "VUNetTask": ".baseline_tasks",
+    "PointGNNTask": ".baseline_tasks",
     "train": ".loop",
     "Checkpoint": ".checkpoint",
     "load_checkpoint": ".checkpoint",

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from hairbot.dynamics.config import PRESETS as MODEL_PRESETS
+from hairbot.dynamics.presets import PRESETS as MODEL_PRESETS
 from hairbot.errors import ConfigError, require
 from hairbot.files import read_json_object
 
@@ -69,7 +69,8 @@ class TrainConfig:
     num_workers: int = 0
     """DataLoader worker processes per rank."""
     model: str = "cpu-small"
-    """Dynamics model preset the pretrain and dynamics phases build (`hairbot.dynamics.config.PRESETS`)."""
+    """Dynamics model preset the hair phases build (`hairbot.dynamics.presets.PRESETS`; pretrain and dynamics:
+    latent-editing presets, v-unet and pc-gnn: their own)."""
     pretrained: str | None = None
     """Dynamics phase: the pretrain run folder whose newest checkpoint gives the frozen autoencoder."""
 
@@ -199,12 +200,48 @@ def dynamics_config() -> TrainConfig:
     )  # fmt: skip
 
 
+def vunet_cpu_config() -> TrainConfig:
+    """The V-UNet baseline at CPU size, end to end (proves the code path)."""
+    return TrainConfig(
+        steps=200, global_batch=4, micro_batch=2, lr=3e-4, warmup_steps=20, log_interval=10, model="v-unet-cpu-small"
+    )
+
+
+def vunet_config() -> TrainConfig:
+    """The V-UNet baseline at paper scale, end to end (no pre-training; the dynamics phase's data and length)."""
+    return TrainConfig(
+        steps=50_000, global_batch=32, micro_batch=8, lr=3e-4, min_lr=3e-5, warmup_steps=500, weight_decay=0.01,
+        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda",
+        model="v-unet-paper",
+    )  # fmt: skip
+
+
+def pcgnn_cpu_config() -> TrainConfig:
+    """The PC-GNN baseline at CPU size (2,000 points; proves the code path)."""
+    return TrainConfig(
+        steps=200, global_batch=4, micro_batch=2, lr=1e-4, warmup_steps=20, log_interval=10, model="pc-gnn-cpu-small"
+    )
+
+
+def pcgnn_config() -> TrainConfig:
+    """The PC-GNN baseline at paper scale (a 15-step rollout per sample: a lower learning rate, clipped)."""
+    return TrainConfig(
+        steps=50_000, global_batch=32, micro_batch=8, lr=1e-4, min_lr=1e-5, warmup_steps=1000, weight_decay=0.0,
+        log_interval=50, checkpoint_interval=1000, eval_interval=1000, eval_batches=16, device="cuda",
+        model="pc-gnn-paper",
+    )  # fmt: skip
+
+
 PRESETS = {
     "toy": toy_config,
     "pretrain-cpu": pretrain_cpu_config,
     "pretrain": pretrain_config,
     "dynamics-cpu": dynamics_cpu_config,
     "dynamics": dynamics_config,
+    "v-unet-cpu": vunet_cpu_config,
+    "v-unet": vunet_config,
+    "pc-gnn-cpu": pcgnn_cpu_config,
+    "pc-gnn": pcgnn_config,
 }
 """Named training configs: name -> function returning the TrainConfig."""
 

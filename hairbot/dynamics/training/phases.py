@@ -4,11 +4,14 @@ and its datasets from a dataset folder.
     toy        ToyTask on synthetic volumes (no dataset folder): the plumbing check
     pretrain   Phase 1, state latent space pre-training: `PretrainTask` on `StateDataset` states
     dynamics   Phase 2, dynamics learning: `DynamicsTask` on `TransitionDataset` transitions, starting from the
-               pretrain run folder `TrainConfig.pretrained`
+               pretrain run folder `TrainConfig.pretrained` (ControlNet, V-FiLM and V-1layer presets)
+    v-unet     The V-UNet baseline end to end: `VUNetTask` on transitions (no pre-training)
+    pc-gnn     The PC-GNN baseline end to end: `PointGNNTask` on transitions (no pre-training, no motion maps)
 
-Both hair phases build `TrainConfig.model` (a `hairbot.dynamics.config` preset) and train on the dataset's
-training styles, holding out its unseen styles (if it has any) for the eval interval. The dataset must be on
-the model's grid. A new phase plugs in by returning `PhaseSetup(make_task, train_set, eval_set)`.
+Every hair phase builds `TrainConfig.model` (a `hairbot.dynamics.presets` preset of the phase's architecture)
+and trains on the dataset's training styles, holding out its unseen styles (if it has any) for the eval
+interval. The dataset must be on the model's grid. A new phase plugs in by returning
+`PhaseSetup(make_task, train_set, eval_set)`.
 """
 
 from __future__ import annotations
@@ -47,10 +50,9 @@ def toy_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
 def pretrain_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
     """Phase 1 on the dataset's states."""
     from hairbot.data import dataset
-    from hairbot.dynamics.config import DynamicsModelConfig
     from hairbot.dynamics.training.hair_tasks import PretrainTask
 
-    model = DynamicsModelConfig.preset(config.model)
+    model = _model(config, "pretrain", "latent-editing")
     root = _need_data(data, "pretrain")
     train_set = _on_grid(dataset.StateDataset(root, split="train"), model, config.model, root)
     eval_set = _held_out(lambda: dataset.StateDataset(root, split="unseen"))
@@ -60,10 +62,9 @@ def pretrain_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
 def dynamics_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
     """Phase 2 on the dataset's transitions, from the pre-trained autoencoder of `config.pretrained`."""
     from hairbot.data import dataset
-    from hairbot.dynamics.config import DynamicsModelConfig
     from hairbot.dynamics.training.hair_tasks import DynamicsTask, pretrained_autoencoder
 
-    model = DynamicsModelConfig.preset(config.model)
+    model = _model(config, "dynamics", "latent-editing")
     root = _need_data(data, "dynamics")
     if config.pretrained is None:
         raise TrainingError(
@@ -77,7 +78,42 @@ def dynamics_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
     return PhaseSetup(functools.partial(DynamicsTask, model, weights), train_set=train_set, eval_set=eval_set)
 
 
-PHASES = {"toy": toy_phase, "pretrain": pretrain_phase, "dynamics": dynamics_phase}
+def vunet_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
+    """The V-UNet baseline on the dataset's transitions, from scratch."""
+    from hairbot.data import dataset
+    from hairbot.dynamics.training.baseline_tasks import VUNetTask
+
+    model = _model(config, "v-unet", "v-unet")
+    root = _need_data(data, "v-unet")
+    motion = model.motion
+    train_set = _on_grid(dataset.TransitionDataset(root, split="train", motion=motion), model, config.model, root)
+    eval_set = _held_out(lambda: dataset.TransitionDataset(root, split="unseen", motion=motion))
+    return PhaseSetup(functools.partial(VUNetTask, model), train_set=train_set, eval_set=eval_set)
+
+
+def pcgnn_phase(data: Path | None, config: TrainConfig) -> PhaseSetup:
+    """The PC-GNN baseline on the dataset's transitions (points and key poses; no motion maps), from scratch."""
+    from hairbot.data import dataset
+    from hairbot.dynamics.training.baseline_tasks import PointGNNTask
+
+    model = _model(config, "pc-gnn", "pc-gnn")
+    root = _need_data(data, "pc-gnn")
+
+    def transitions(split: str):
+        return dataset.TransitionDataset(root, split=split, motion=model.motion, motion_map=False)
+
+    train_set = _on_grid(transitions("train"), model, config.model, root)
+    eval_set = _held_out(lambda: transitions("unseen"))
+    return PhaseSetup(functools.partial(PointGNNTask, model), train_set=train_set, eval_set=eval_set)
+
+
+PHASES = {
+    "toy": toy_phase,
+    "pretrain": pretrain_phase,
+    "dynamics": dynamics_phase,
+    "v-unet": vunet_phase,
+    "pc-gnn": pcgnn_phase,
+}
 """Phase name -> function (data folder or None, TrainConfig) -> PhaseSetup."""
 
 
@@ -86,6 +122,24 @@ def make_phase(name: str, data: Path | None, config: TrainConfig) -> PhaseSetup:
     if name not in PHASES:
         raise TrainingError(f"unknown training phase {name!r}; valid: {', '.join(PHASES)}")
     return PHASES[name](data, config)
+
+
+TRAINED_BY = {"latent-editing": "pretrain, then dynamics", "v-unet": "v-unet", "pc-gnn": "pc-gnn"}
+"""Architecture -> the phases that train it (for the error of a preset given to the wrong phase)."""
+
+
+def _model(config: TrainConfig, phase: str, architecture: str):
+    """`config.model`'s preset, checked to be of `architecture`; TrainingError naming the right phase if not."""
+    from hairbot.dynamics.presets import architecture_of, model_preset
+
+    model = model_preset(config.model)
+    found = architecture_of(model)
+    if found != architecture:
+        raise TrainingError(
+            f"phase {phase!r}: TrainConfig.model {config.model!r} is a {found} model; phase {phase!r} trains "
+            f"{architecture} presets (train {config.model!r} with `hairbot train {TRAINED_BY[found]}`)"
+        )
+    return model
 
 
 def _need_data(data: Path | None, phase: str) -> Path:
