@@ -71,6 +71,7 @@ ENV = {"tools/compare_sim_gpu.sh": {"STEPS": "this_tests"}}
 
 ELSEWHERE = {
     "tools/bench_sim.py": "tests/sim/test_tools.py",
+    "tools/bench_peers.py": "tests/sim/test_tools.py",
     "tools/bench_ik.py": "tests/robot/test_ik.py",
     "tools/bench_perception.py": "tests/perception/test_bench.py",
     "tools/bench_datagen.py": "tests/data/test_generate.py",
