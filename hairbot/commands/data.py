@@ -29,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="data_command", required=True)
 
     gen = sub.add_parser("generate", help="generate (or resume) a dataset")
-    gen.add_argument("--preset", default="cpu-small", help="simulator preset: cpu-small | paper (sizes and solver)")
+    gen.add_argument("--preset", default="cpu-small", help="simulator preset: cpu-small | paper | physical")
     gen.add_argument("--styles", required=True, help="comma-separated hairstyles, or train | unseen | all")
     gen.add_argument("--motions", type=int, required=True, help="strokes per style")
     gen.add_argument("--out", type=Path, required=True, help="dataset folder (created; rerun to resume)")

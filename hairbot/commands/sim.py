@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--preset", default="cpu-small", help="simulator preset: cpu-small | paper")
+    p.add_argument("--preset", default="cpu-small", help="simulator preset: cpu-small | paper | physical")
     p.add_argument("--style", default=None, help="hairstyle preset (default: the first training style)")
     p.add_argument(
         "--steps",
