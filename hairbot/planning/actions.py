@@ -19,7 +19,13 @@ a great-circle arc about the cranium centre with the tip `depth` above the scalp
 `ActionSpace.decode` turns a batch [B, 7] into `Stroke`s (the scalp rays of the whole batch are traced
 together); `prefilter` is the cheap check (the comb path stays over `allowed_regions`, the sampler's region
 rule, without cutting); `check` is the robot layer's (`plan_stroke` from an arm configuration: IK, timing,
-every safety rule; cached by parameters and start configuration).
+every safety rule; cached by parameters and start configuration), plus the face margin of the tool tip.
+
+The face margin: the safety layer's face_keepout rule measures only points whose nearest head surface point is
+on the face, so a tip over the scalp at the hairline passes however close it comes to the forehead or the
+temple (measured: 22 of 131 robot-checked MPPI draws came within 2 cm of FACE vertices, the closest 2.4 mm;
+tests/planning/test_plan_safety.py). `check` therefore also rejects ("face_margin") a trajectory whose sampled
+tool tip comes within `face_margin_m` of any head-mesh vertex labelled FACE or EYE (the rule's own wording).
 """
 
 from __future__ import annotations
@@ -31,10 +37,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from hairbot.errors import ConfigError, SafetyViolation, UnreachablePose, require, require_range
 from hairbot.head import CRANIUM_CENTER, HeadModel, HeadRegion, default_head, head_regions
-from hairbot.stroke import STROKE_SMOOTHING_DEGREE, Stroke, scalp_path
+from hairbot.stroke import STROKE_SMOOTHING_DEGREE, TOOL_RADIUS_M, Stroke, scalp_path
 
 if TYPE_CHECKING:
     from hairbot.robot import CheckedTrajectory, PlanConfig
@@ -76,6 +83,9 @@ class ActionConfig:
     """Longest accepted stroke segment of the checked trajectory, s (the sampler's "too_slow")."""
     cache_size: int = 4096
     """Robot checks remembered (parameters and start configuration -> result)."""
+    face_margin_m: float = 0.02
+    """Least distance from the sampled tool tip's surface to the face (head-mesh vertices labelled FACE or EYE),
+    m; the safety layer's face_margin_m (module docstring: why the planner checks it too). 0: off."""
 
     def validate(self) -> "ActionConfig":
         need = lambda ok, name, expected: require(self, ok, name, expected)  # noqa: E731
@@ -99,6 +109,7 @@ class ActionConfig:
         need(self.region_step_m > 0, "region_step_m", "> 0 m")
         need(self.max_duration_s > 0, "max_duration_s", "> 0 s")
         need(self.cache_size >= 0, "cache_size", ">= 0")
+        need(math.isfinite(self.face_margin_m) and self.face_margin_m >= 0, "face_margin_m", "a finite value >= 0 m")
         return self
 
     @property
@@ -151,6 +162,7 @@ class ActionSpace:
         fit = np.linspace(-1.0, 1.0, self.config.poses)
         self._fit = np.polynomial.legendre.legvander(fit, min(STROKE_SMOOTHING_DEGREE, self.config.poses - 1))
         self._cache: OrderedDict[bytes, CheckedTrajectory | str] = OrderedDict()
+        self._face: cKDTree | None = None  # the FACE and EYE vertices, built on the first robot check
         self.stats = CheckStats()
 
     @property
@@ -239,6 +251,8 @@ class ActionSpace:
             rows = checked.segment("stroke")
             duration = float(checked.t[rows][-1] - checked.t[rows][0])
             result: CheckedTrajectory | str = checked if duration <= self.config.max_duration_s else "too_slow"
+            if result is checked and self._face_clearance(checked.tool_tip_head) < self.config.face_margin_m:
+                result = "face_margin"
         except UnreachablePose:
             result = "unreachable"
         except TimingError:
@@ -254,6 +268,16 @@ class ActionSpace:
             while len(self._cache) > self.config.cache_size:
                 self._cache.popitem(last=False)
         return None if isinstance(result, str) else result
+
+    def _face_clearance(self, tips_head: np.ndarray) -> float:
+        """Least distance from tool tip samples [T, 3] m (head frame; the tip's radius off) to the face, m."""
+        if self.config.face_margin_m <= 0:
+            return math.inf
+        if self._face is None:
+            face = np.isin(self.head.vertex_regions, (HeadRegion.FACE, HeadRegion.EYE))
+            self._face = cKDTree(self.head.vertices[face].astype(np.float64))
+        distance, _ = self._face.query(np.asarray(tips_head, dtype=np.float64))
+        return float(distance.min()) - TOOL_RADIUS_M
 
 
 # ------------------------------------------------------------------------------------------------ helpers
