@@ -75,6 +75,7 @@ ELSEWHERE = {
     "tools/bench_ik.py": "tests/robot/test_ik.py",
     "tools/bench_perception.py": "tests/perception/test_bench.py",
     "tools/bench_perception_rank.py": "tests/planning/test_ranking.py",
+    "tools/bench_planning.py": "tests/planning/test_bench_planning.py",
     "tools/bench_datagen.py": "tests/data/test_generate.py",
     "tools/profile_rollout.py": "tests/data/test_generate.py",
     "tools/replay_world.py": "tests/data/test_generate.py",
