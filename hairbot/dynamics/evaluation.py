@@ -72,13 +72,16 @@ def bootstrap_interval(values: np.ndarray, resamples: int, confidence: float, se
 
 
 def transition_figures(pred, truth, tips: np.ndarray, axes: np.ndarray, duration_s: float, points: int, seed: int):
-    """The six figures (`FIGURES`) of one prediction against the true next state, near the motion."""
+    """The six figures (`FIGURES`) of one prediction against the true next state, near the motion; all NaN and
+    "empty": True when either state has no occupied voxel."""
     from hairbot.metrics import summary
     from hairbot.state.points import grid_to_points
     from hairbot.stroke import Stroke
 
     pxyz, pdir = grid_to_points(pred, points, seed)
     gxyz, gdir = grid_to_points(truth, points, seed)
+    if len(pxyz) == 0 or len(gxyz) == 0:  # an empty prediction (or truth): no figure; `_row` counts them
+        return {f"{m}_{s}": float("nan") for m in METRICS for s in ("mean", "p90")} | {"empty": True}
     stroke = Stroke(tips=np.asarray(tips, np.float64), axes=np.asarray(axes, np.float64), duration_s=duration_s)
     near = summary(pxyz, pdir, gxyz, gdir, stroke)["near"]
     return {f"{m}_{s}": float(near[m]["mean" if s == "mean" else "p90"]) for m in METRICS for s in ("mean", "p90")}
@@ -92,7 +95,8 @@ def evaluate(
     progress: Callable[[int, int], None] | None = None,
 ) -> dict:
     """Table I over `models` (name -> model on the dataset's grid) -> {"rows": [{"model", "transitions",
-    "<figure>": mean, "<figure>_ci": [low, high], "predict_s"}], "split", "transitions", "points", "wall_s"};
+    "<figure>": mean, "<figure>_ci": [low, high], "predict_s", "empty_predictions"}], "split", "transitions",
+    "points", "wall_s"} (an empty predicted state has no figures: it is left out of the means and counted);
     `progress(done, total)` after every batch."""
     from hairbot.data.dataset import TransitionDataset
     from hairbot.state.grid import HairState
@@ -152,6 +156,7 @@ def evaluate(
 
 def _row(name: str, figures: Sequence[dict], predict_s: float, cfg: EvalConfig) -> dict:
     row: dict = {"model": name, "transitions": len(figures), "predict_s": predict_s}
+    row["empty_predictions"] = sum(1 for f in figures if f.get("empty"))
     for k, key in enumerate(FIGURES):
         values = np.array([f[key] for f in figures], dtype=np.float64)
         values = values[np.isfinite(values)]  # a transition whose near region holds no point has none
@@ -173,5 +178,7 @@ def format_table(report: dict) -> str:
             low, high = row[f"{f}_ci"]
             half = 0.5 * (high - low) * scale if math.isfinite(low) else float("nan")
             cells.append(f"{row[f] * scale:10.3f} +-{half:5.3f}")
-        lines.append(f"{row['model']:24s}" + "".join(f"{c:>18s}" for c in cells))
+        empty = row.get("empty_predictions", 0)
+        name = row["model"] + (f" ({empty} empty)" if empty else "")
+        lines.append(f"{name:24s}" + "".join(f"{c:>18s}" for c in cells))
     return "\n".join(lines)

@@ -132,3 +132,24 @@ def test_the_command_writes_the_report_and_bad_input_is_one_line(data, tmp_path,
     assert json.loads(capsys.readouterr().out) == report and report["models"] == ["identity"]
     assert main(["eval", "dynamics", "--models", "identity", "--data", str(tmp_path / "nope")]) == 2
     assert "--data" in capsys.readouterr().err
+
+
+class Empty(DynamicsModel):
+    """Predicts no hair at all (an undertrained model can)."""
+
+    name = "empty"
+    grid = GRID
+
+    def _predict(self, states, motions, strands):
+        s = states.to_torch()
+        return HairState(
+            occupancy=torch.zeros_like(s.occupancy), orientation=torch.zeros_like(s.orientation), grid=GRID
+        )
+
+
+def test_empty_predictions_have_no_figures_and_are_counted(data):
+    report = evaluate({"empty": Empty(), "oracle": Oracle()}, "unused", EvalConfig(points=200, bootstrap=0))
+    empty, oracle = report["rows"]
+    assert empty["empty_predictions"] == 6 and oracle["empty_predictions"] == 0
+    assert all(np.isnan(empty[f]) and empty[f"{f}_count"] == 0 for f in FIGURES)
+    assert "empty (6 empty)" in format_table(report)
