@@ -99,26 +99,23 @@ def test_a_baseline_trains_end_to_end_and_exports(phase, preset, model, losses, 
     assert all(not torch.equal(initial[k], v) for k, v in final.items() if k.endswith("weight")), "a layer froze"
 
 
-def test_v_1layer_pretrains_then_trains_its_motion_path(tmp_path, fake_data, capsys):
+@pytest.mark.parametrize(
+    "pretrained, model, name", [("v-1layer-tiny", "v-1layer-tiny", "v-1layer"), ("tiny", "v-film-tiny", "v-film")]
+)
+def test_latent_editing_baselines_pretrain_then_train_their_motion_path(
+    pretrained, model, name, tmp_path, fake_data, capsys
+):
     pre, dyn = tmp_path / "pre", tmp_path / "dyn"
-    argv = [
-        "pretrain",
-        "--data",
-        str(fake_data),
-        "--out",
-        str(pre),
-        "--config",
-        config("pretrain-cpu", "v-1layer-tiny"),
-    ]
+    argv = ["pretrain", "--data", str(fake_data), "--out", str(pre), "--config", config("pretrain-cpu", pretrained)]
     code, _, err = run_cli(argv, capsys)
     assert code == 0, err
-    settings = config("dynamics-cpu", "v-1layer-tiny", pretrained=str(pre))
+    settings = config("dynamics-cpu", model, pretrained=str(pre))
     code, stdout, err = run_cli(["dynamics", "--data", str(fake_data), "--out", str(dyn), "--config", settings], capsys)
     assert code == 0, err
     exported = LearnedDynamics.load(dyn)
-    assert exported.name == "v-1layer" and not exported.config.autoencoder.hierarchical
+    assert exported.name == name and exported.config == model_preset(model)
     a = load_checkpoint(pre).model_state()
-    assert not any("top" in k for k in a)
+    assert any("top" in k for k in a) == (name == "v-film")
     b = load_checkpoint(dyn).model_state()
     assert all(torch.equal(b[f"autoencoder.{k}"], v) for k, v in a.items())  # frozen
 
