@@ -15,7 +15,10 @@ initial mean) are rolled out by the dynamics model (`--dynamics learned --model 
 the identity model's costs all tie, so it has no ranking) from both states and scored by the planner's
 objective against the goal; the table gives Spearman's rho, Kendall's tau-b, whether the best sample is the
 same, the regret (oracle cost of the estimate's best less the oracle best) and the estimate's perception error
-(CD_point mean). --json writes every case, the means per view count and the machine.
+(CD_point mean). The "floor" row of each style (views 0) scores a second oracle state, the same strands moved
+`--floor-shift-mm` (2 mm, a fifth of a cpu-small voxel) sideways: how much of the order survives a change of
+the input far smaller than the perception errors (`--floor-shift-mm 0` skips it). --json writes every case, the
+means per view count and the machine.
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ def main() -> int:
     parser.add_argument("--vertices", type=int, default=None, help="vertices per strand (default: cpu-small, 32)")
     parser.add_argument("--width", type=int, default=320, help="image width px (height 9/16 of it)")
     parser.add_argument("--poses", choices=("robot", "sphere"), default="robot")
+    parser.add_argument("--floor-shift-mm", type=float, default=2.0, help="the floor row's shift (0: no floor row)")
     parser.add_argument("--json", type=Path, help="write the results here")
     args = parser.parse_args()
 
@@ -116,20 +120,25 @@ def main() -> int:
         start = time.perf_counter()
         oracle_costs = sample_costs(planner, oracle, *samples)
         oracle_s = time.perf_counter() - start
-        for n in counts:
+        for n in ([0] if args.floor_shift_mm > 0 else []) + counts:
             start = time.perf_counter()
-            views = [r.view for r in render_views(current, poses[n], intrinsics)]
-            result = estimate_state(views, perception)
+            if n == 0:  # the floor: the same strands moved sideways (+x) by a fraction of a voxel
+                shifted = current + np.array([args.floor_shift_mm * 1e-3, 0.0, 0.0], dtype=current.dtype)
+                state, names = voxelize_strands(shifted, grid, seed=0), []
+            else:
+                views = [r.view for r in render_views(current, poses[n], intrinsics)]
+                result = estimate_state(views, perception)
+                state, names = result.state, result.views
             estimate_s = time.perf_counter() - start
             start = time.perf_counter()
-            estimated_costs = sample_costs(planner, result.state, *samples)
+            estimated_costs = sample_costs(planner, state, *samples)
             agreement = rank_agreement(oracle_costs, estimated_costs)
-            errors = state_errors(result.state, current, seed=args.seed)
+            errors = state_errors(state, current, seed=args.seed)
             finite = np.isfinite(oracle_costs) & np.isfinite(estimated_costs)
             case = {
                 "style": style,
                 "views_requested": n,
-                "views": len(result.views),
+                "views": len(names),
                 **agreement.to_json(),
                 "oracle_cost_m": {
                     "min": float(oracle_costs[finite].min()),
@@ -148,13 +157,13 @@ def main() -> int:
             cases.append(case)
             fmt = lambda x: "nan" if x is None else f"{x:.3f}"  # noqa: E731
             print(
-                f"{style:<18} {case['views']:>5} {fmt(case['spearman']):>8} {fmt(case['kendall']):>8} "
+                f"{style:<18} {case['views'] or 'floor':>5} {fmt(case['spearman']):>8} {fmt(case['kendall']):>8} "
                 f"{str(case['top1']):>5} {(case['regret_m'] or 0) * 1e3:>7.3f}mm "
                 f"{case['cd_point_mean_m'] * 1e3:>7.2f}mm {sum(case['wall_s'].values()):>6.1f}",
                 flush=True,
             )
     means = {}
-    for n in counts:
+    for n in ([0] if args.floor_shift_mm > 0 else []) + counts:
         rows = [c for c in cases if c["views_requested"] == n]
         means[str(n)] = {
             k: float(np.nanmean([np.nan if c[k] is None else float(c[k]) for c in rows]))
@@ -162,7 +171,7 @@ def main() -> int:
         }
         m = means[str(n)]
         print(
-            f"{'mean':<18} {n:>5} {m['spearman']:>8.3f} {m['kendall']:>8.3f} {m['top1']:>5.2f} "
+            f"{'mean':<18} {n or 'floor':>5} {m['spearman']:>8.3f} {m['kendall']:>8.3f} {m['top1']:>5.2f} "
             f"{m['regret_m'] * 1e3:>7.3f}mm {m['cd_point_mean_m'] * 1e3:>7.2f}mm"
         )
     if args.json:
@@ -180,6 +189,7 @@ def main() -> int:
                 "poses": args.poses,
                 "device": args.device,
                 "seed": args.seed,
+                "floor_shift_mm": args.floor_shift_mm,
             },
             "machine": machine_info(),
             "means": means,

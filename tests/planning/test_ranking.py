@@ -98,7 +98,7 @@ def test_the_costs_are_the_planners_own_and_a_state_agrees_with_itself(planner_a
 
 
 def test_bench_perception_rank_smoke(tmp_path):
-    """tools/bench_perception_rank.py at a tiny size writes one case with the agreement of every sample."""
+    """tools/bench_perception_rank.py at a tiny size writes the floor and one case, each sample's costs."""
     out = tmp_path / "rank.json"
     args = ["--views", "3", "--styles", "pixie", "--width", "64", "--strands", "40", "--vertices", "8"]
     done = subprocess.run(
@@ -112,7 +112,8 @@ def test_bench_perception_rank_smoke(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     data = json.loads(out.read_text())
     assert data["settings"]["views"] == [3] and data["settings"]["model"] == "cpu-small"
-    (case,) = data["cases"]
+    floor, case = data["cases"]  # the shifted-oracle floor first
+    assert floor["views_requested"] == 0 and floor["oracle_costs_m"] == case["oracle_costs_m"]
     assert case["style"] == "pixie" and case["views"] == 3 and len(case["oracle_costs_m"]) == 4
     assert case["samples"] >= 3 and -1.0 <= case["spearman"] <= 1.0 and -1.0 <= case["kendall"] <= 1.0
     assert case["regret_m"] >= 0.0 and set(data["means"]["3"]) >= {"spearman", "kendall", "top1", "regret_m"}
