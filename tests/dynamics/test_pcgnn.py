@@ -55,7 +55,7 @@ def test_untrained_model_is_the_identity_and_a_few_steps_lower_the_loss():
         losses["total"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
         optimiser.step()
-    assert float(model(xyz, dirs, tips, axes, target)[1]["total"]) < first
+    assert float(model(xyz, dirs, tips, axes, target)[1]["total"].detach()) < first
 
 
 def test_tool_points_span_the_centre_line():
