@@ -14,7 +14,8 @@ factors it with the block Thomas algorithm in O(N) per strand each Newton iterat
 position-based solver for stiff rods of Deul et al. 2018, on a chain), so the stiffness a material gives
 does not depend on an iteration count: the iterations only re-linearise, and stop once the constraint
 residual is under the tolerance. Damping is Kelvin-Voigt per constraint family (Macklin et al.'s gamma =
-tau / h). Head and comb contacts follow the solve as particle projections, as in the XPBD strands.
+tau / h). Head and comb contacts follow the solve as particle projections, as in the XPBD strands; a
+strand they moved is solved again with those vertices held on their contacts (`solve_rods`).
 
 Positions in the kernels are relative to each strand's rest root (`anchor`), so float32 keeps ~1e-8 m
 resolution within a strand however far it is from the solver frame's origin; the absolute copies
@@ -24,6 +25,7 @@ resolution within a strand however far it is from the solver frame's origin; the
 import warp as wp
 
 from hairbot.sim.kernels.colliders import (
+    CONTACT_TOOL,
     ContactRecord,
     HeadCollider,
     ToolCollider,
@@ -78,7 +80,9 @@ class RodArrays:
     upper: wp.array2d(dtype=mat66)  # coupling of block k to k + 1
     y: wp.array2d(dtype=vec6)  # forward-eliminated right-hand sides, then the solution
     residual: wp.array(dtype=float)  # [strands] largest residual after the last iteration
-    iterations_used: wp.array(dtype=int)  # [strands] Newton iterations the last substep ran
+    iterations_used: wp.array(dtype=int)  # [strands] Newton iterations the last substep ran (both passes)
+    contact_normal: wp.array2d(dtype=wp.vec3)  # this substep's head / comb contact normal; zero: none
+    x_solve: wp.array2d(dtype=wp.vec3)  # m, relative, at the solve's start (for the comb's load)
 
 
 @wp.func
@@ -154,6 +158,19 @@ def inverse66(a: mat66) -> mat66:
 @wp.func
 def joint_length(rod: RodArrays, g: int, k: int) -> float:
     return rod.joint_length[g, k]
+
+
+@wp.func
+def inv_mass_matrix(rod: RodArrays, g: int, i: int) -> wp.mat33:
+    """Inverse mass of vertex i as a matrix: w I, or w (I - n n^T) for a vertex held on a head or comb
+    contact (normal n) in the contact pass, which may only slide along the collider's tangent plane."""
+    n = rod.contact_normal[g, i]
+    return (wp.identity(n=3, dtype=float) - wp.outer(n, n)) * rod.inv_mass[g, i]
+
+
+@wp.func
+def held(rod: RodArrays, g: int, i: int) -> bool:
+    return not (rod.contact_normal[g, i] == wp.vec3(0.0, 0.0, 0.0))
 
 
 @wp.func
@@ -263,12 +280,18 @@ def eliminate(rod: RodArrays, g: int, h: float, gamma: wp.vec2, segments: int) -
             lam = rod.lam_s[g, k]
             res = wp.max(res, wp.max(wp.abs(cs + alpha_s @ lam)))
             rs = (-cs - alpha_s @ lam - (cs - rod.c0_s[g, k]) * gamma[0]) / (1.0 + gamma[0])
-            Dss = eye * ((wa + wb) / (lk * lk)) + Sd @ Wk @ wp.transpose(Sd) + alpha_s / (1.0 + gamma[0])
+            mass = eye * ((wa + wb) / (lk * lk))
+            if held(rod, g, k) or held(rod, g, k + 1):
+                mass = (inv_mass_matrix(rod, g, k) + inv_mass_matrix(rod, g, k + 1)) * (1.0 / (lk * lk))
+            Dss = mass + Sd @ Wk @ wp.transpose(Sd) + alpha_s / (1.0 + gamma[0])
             D = put(D, 0, 0, Dss)
             for i in range(3):
                 r[i] = rs[i]
             if k + 1 < segments:
-                U = put(U, 0, 0, eye * (-wb / (lk * rod.rest_length[g, k + 1])))
+                coupling = eye * (-wb / (lk * rod.rest_length[g, k + 1]))
+                if held(rod, g, k + 1):
+                    coupling = inv_mass_matrix(rod, g, k + 1) * (-1.0 / (lk * rod.rest_length[g, k + 1]))
+                U = put(U, 0, 0, coupling)
         else:
             D = put(D, 0, 0, eye)
         if bend_active(rod, g, k, segments):
@@ -334,7 +357,10 @@ def substitute_and_apply(rod: RodArrays, g: int, segments: int):
                 dx = prev_s / rod.rest_length[g, k - 1]
             if k < segments:
                 dx = dx - zs / rod.rest_length[g, k]
-            rod.x[g, k] = rod.x[g, k] + dx * wi
+            if held(rod, g, k):
+                rod.x[g, k] = rod.x[g, k] + inv_mass_matrix(rod, g, k) @ dx
+            else:
+                rod.x[g, k] = rod.x[g, k] + dx * wi
         if k < segments:
             qk = rod.q[g, k]
             gb = zero
@@ -347,6 +373,82 @@ def substitute_and_apply(rod: RodArrays, g: int, segments: int):
                 rod.q[g, k] = frame_rotation(qk, world_inertia(qk, inv_i) @ torque)
             prev_gb = gb
         prev_s = zs
+
+
+@wp.func
+def newton_pass(rod: RodArrays, g: int, h: float, gamma: wp.vec2, segments: int, params: RodParams):
+    """Newton iterations of the direct solve until every residual is under the tolerance (at most
+    `iterations`); the multipliers keep accumulating. Returns (largest residual, iterations run)."""
+    used = int(0)
+    res = float(0.0)
+    for it in range(params.iterations + 1):
+        res = eliminate(rod, g, h, gamma, segments)
+        if it == params.iterations or res < params.tolerance:
+            break
+        substitute_and_apply(rod, g, segments)
+        used = it + 1
+    return res, used
+
+
+@wp.func
+def project_contacts(
+    rod: RodArrays,
+    g: int,
+    xa: wp.array(dtype=wp.vec3),
+    xsa: wp.array(dtype=wp.vec3),
+    head: HeadCollider,
+    tool: ToolCollider,
+    active: bool,
+    poses: SubstepPoses,
+    w: int,
+    params: RodParams,
+    rec: ContactRecord,
+    first: bool,
+) -> bool:
+    """Head and comb particle contacts of strand g (absolute positions xa, xsa: its rows of the solver's
+    arrays); each vertex they move is held on its contact (`contact_normal`: the direction it was pushed).
+    first: this substep's first projection (computes the head slacks); else only vertices not held yet.
+    Returns whether any vertex moved."""
+    N = rod.x.shape[1]
+    base = g * N
+    zero = wp.vec3(0.0, 0.0, 0.0)
+    pose = poses.head[w]
+    pose_prev = poses.head_prev[w]
+    inv_dt = 1.0 / params.dt
+    anchor = rod.anchor[g]
+    touched = bool(False)
+    for i in range(N):
+        p = base + i
+        before = anchor + rod.x[g, i]
+        xa[i] = before
+        # A held vertex stays on its contact's tangent plane, outside a convex collider; the comb test is not
+        # idempotent (a path from the substep start to a point on the surface may cut the capsule), so it
+        # is not projected twice.
+        if rod.inv_mass[g, i] != 0.0 and (first or not held(rod, g, i)):
+            if first:
+                head.slack[p] = head_slack(xsa[i], head, pose, p)
+            collide_head(xa, xsa, i, head, pose, pose_prev, inv_dt, rec, p)
+            if active and tool.touches[p] != 0:
+                collide_tool_particle(
+                    xa,
+                    xsa,
+                    i,
+                    tool,
+                    poses.tip0[w],
+                    poses.axis0[w],
+                    poses.tip1[w],
+                    poses.axis1[w],
+                    params.radius,
+                    inv_dt,
+                    rec,
+                    p,
+                )
+            moved = xa[i] - before
+            if not (moved == zero):
+                rod.x[g, i] = rod.x[g, i] + moved
+                rod.contact_normal[g, i] = wp.normalize(moved)
+                touched = True
+    return touched
 
 
 @wp.kernel(enable_backward=False)
@@ -367,9 +469,16 @@ def solve_rods(
     params: RodParams,
     strands_per_world: int,
 ):
-    """One substep of strand g (launch dim: strands): Newton iterations of the direct solve until the residual
-    is under the tolerance (at most `iterations`), head and comb particle contacts, velocities from the
-    positions and frames."""
+    """One substep of strand g (launch dim: strands): the direct solve (`newton_pass`); head and comb
+    particle contacts; if any vertex touched, a second pass of the solve with those vertices held on their
+    contacts (each slides only along its collider's tangent plane, `inv_mass_matrix`), so the contacts'
+    shifts do not leave segments stretched, and a last contact projection for vertices the pass moved into a
+    collider; velocities from the positions and frames, and the comb's load.
+
+    The comb's load is its impulse on each vertex touching it, momentum balance per vertex: the mass times
+    the vertex's displacement over the solve and contacts, less the rod's impulse on it (J^T lambda of the
+    adjacent stretch-shear multipliers), plus the mass times the velocity change friction makes; summed per
+    world into `tool_impulse` (kg m per substep, as the XPBD strands report it; `HairSolver.tool_force`)."""
     g = wp.tid()
     w = g // strands_per_world
     if paused[w] != 0:
@@ -380,6 +489,9 @@ def solve_rods(
     tau = rod.damping[g]
     gamma = wp.vec2(tau[0] / h, tau[1] / h)
     zero = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(N):
+        rod.contact_normal[g, k] = zero
+        rod.x_solve[g, k] = rod.x[g, k]
     for k in range(segments):
         rod.lam_s[g, k] = zero
         rod.lam_b[g, k] = zero
@@ -390,14 +502,15 @@ def solve_rods(
             rod.c0_b[g, k] = bend_value(
                 rod.q_start[g, k], rod.q_start[g, k + 1], joint_length(rod, g, k), rod.darboux[g, k]
             )
-    used = int(0)
-    res = float(0.0)
-    for it in range(params.iterations + 1):
-        res = eliminate(rod, g, h, gamma, segments)
-        if it == params.iterations or res < params.tolerance:
-            break
-        substitute_and_apply(rod, g, segments)
-        used = it + 1
+    res, used = newton_pass(rod, g, h, gamma, segments, params)
+    active = tool_active[w] != 0
+    xa = x_abs[g]
+    xsa = x_start_abs[g]
+    if project_contacts(rod, g, xa, xsa, head, tool, active, poses, w, params, rec, True):
+        res2, used2 = newton_pass(rod, g, h, gamma, segments, params)
+        res = res2
+        used = used + used2
+        project_contacts(rod, g, xa, xsa, head, tool, active, poses, w, params, rec, False)
     rod.residual[g] = res
     rod.iterations_used[g] = used
 
@@ -405,26 +518,6 @@ def solve_rods(
     pose = poses.head[w]
     pose_prev = poses.head_prev[w]
     inv_dt = 1.0 / h
-    active = tool_active[w] != 0
-    anchor = rod.anchor[g]
-    xa = x_abs[g]
-    xsa = x_start_abs[g]
-    for i in range(N):
-        p = base + i
-        before = anchor + rod.x[g, i]
-        xa[i] = before
-        if rod.inv_mass[g, i] != 0.0:
-            head.slack[p] = head_slack(xsa[i], head, pose, p)
-            collide_head(xa, xsa, i, head, pose, pose_prev, inv_dt, rec, p)
-            if active and tool.touches[p] != 0:
-                tip0 = poses.tip0[w]
-                tip1 = poses.tip1[w]
-                collide_tool_particle(
-                    xa, xsa, i, tool, tip0, poses.axis0[w], tip1, poses.axis1[w], params.radius, inv_dt, rec, p
-                )
-            moved = xa[i] - before
-            if not (moved == zero):
-                rod.x[g, i] = rod.x[g, i] + moved
     rest_speed = float(0.0)
     if gravity_on[g] == 0:
         rest_speed = params.rest_speed
@@ -432,6 +525,18 @@ def solve_rods(
     xs_rel = rod.x_start[g]
     w_row = rod.inv_mass[g]
     for i in range(N):
+        p = base + i
+        wi = w_row[i]
+        on_comb = wi > 0.0 and rec.depth[p] > 0.0 and rec.kind[p] == CONTACT_TOOL
+        load = zero
+        if on_comb:
+            pull = zero  # the rod's impulse on the vertex x h: J^T lambda of its segments' stretch-shear rows
+            if i > 0:
+                pull = rod.lam_s[g, i - 1] / rod.rest_length[g, i - 1]
+            if i < segments:
+                pull = pull - rod.lam_s[g, i] / rod.rest_length[g, i]
+            load = (x_rel[i] - rod.x_solve[g, i]) / wi - pull
+        # mass_scale 0: the XPBD strands' load (net correction only) is not used here
         update_velocity(
             x_rel,
             xs_rel,
@@ -441,16 +546,19 @@ def solve_rods(
             tool_impulse,
             speed_capped,
             i,
-            base + i,
+            p,
             w,
             h,
-            1.0,
+            0.0,
             rest_speed,
             0.0,
             pose,
             pose_prev,
             zero,
         )
+        if on_comb:
+            load = load + (v[p] - (x_rel[i] - xs_rel[i]) * inv_dt) * (h / wi)
+            wp.atomic_add(tool_impulse, w, load)
     for k in range(segments):
         dq = rod.q[g, k] * wp.quat_inverse(rod.q_start[g, k])
         if dq[3] < 0.0:

@@ -95,6 +95,8 @@ class CosseratRods:
         rods.y = wp.zeros((G, N), dtype=ds.vec6, device=device)
         rods.residual = wp.zeros(G, dtype=float, device=device)
         rods.iterations_used = wp.zeros(G, dtype=int, device=device)
+        rods.contact_normal = wp.zeros((G, N), dtype=wp.vec3, device=device)
+        rods.x_solve = wp.zeros((G, N), dtype=wp.vec3, device=device)
         self.arrays = rods
         self.contact_shift = wp.zeros(G * N, dtype=wp.vec3, device=device)
 
