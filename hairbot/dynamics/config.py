@@ -25,6 +25,7 @@ from hairbot.state.grid import GridConfig
 from hairbot.state.motion import MotionConfig
 
 Conditioning = Literal["controlnet", "film"]
+Output = Literal["absolute", "residual"]
 """How the motion edits the state latents: the paper's ControlNet path or the V-FiLM baseline."""
 
 
@@ -149,6 +150,9 @@ class ControlNetConfig:
     """Neighbourhood edge of the fusion: a state voxel attends to window^3 motion voxels around it (odd)."""
     film_channels: int = 256
     """Width of V-FiLM's 1-D motion embedding (ours)."""
+    output: Output = "absolute"
+    """"absolute": the decoded edit is the prediction (the paper); "residual": the current state plus the change
+    the edit makes to the autoencoder's reconstruction of it (ours, `hairbot.dynamics.residual`)."""
 
     def validate(self) -> ControlNetConfig:
         self.motion.validate()
@@ -158,6 +162,7 @@ class ControlNetConfig:
         require(self, self.fusion_heads >= 1, "fusion_heads", ">= 1")
         require(self, self.fusion_window >= 1 and self.fusion_window % 2 == 1, "fusion_window", "an odd int >= 1")
         require(self, self.film_channels >= 1, "film_channels", ">= 1")
+        require(self, self.output in ("absolute", "residual"), "output", "'absolute' or 'residual'")
         return self
 
 
@@ -296,6 +301,13 @@ def cpu_small() -> DynamicsModelConfig:
     ).validate()
 
 
+def cpu_small_residual() -> DynamicsModelConfig:
+    """`cpu_small` predicting by residual decoding (`ControlNetConfig.output`); same autoencoder, so a cpu-small
+    pretrain run serves it."""
+    base = cpu_small()
+    return dataclasses.replace(base, controlnet=dataclasses.replace(base.controlnet, output="residual")).validate()
+
+
 TINY_GRID = GridConfig(shape=(8, 8, 16), voxel_m=0.04, origin_m=(-0.16, -0.16, -0.5))
 """The "tiny" grid of the unit tests: 8 x 8 x 16 voxels of 4 cm."""
 
@@ -350,6 +362,7 @@ PRESETS = {
     "paper": paper,
     "cpu-small": cpu_small,
     "tiny": tiny,
+    "cpu-small-residual": cpu_small_residual,
     "v-film-paper": lambda: film(paper()),
     "v-film-cpu-small": lambda: film(cpu_small()),
     "v-film-tiny": lambda: film(tiny()),

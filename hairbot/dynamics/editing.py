@@ -3,8 +3,10 @@ State Editing"): the base class of the ControlNet model and the V-FiLM baseline.
 
 A subclass owns a frozen `HairAutoencoder` and a trainable motion path; it implements `edit(x, motion)`, the
 edited latents (h_bottom', h_top'). The base quantizes them with the frozen codebooks, decodes them with the
-frozen decoder and scores the result. The motion map [B, X, Y, Z, K, 2] enters as [B, 2K, X, Y, Z], channel
-2k + j = map[..., k, j] (j = 0 distance / contact radius, j = 1 validity).
+frozen decoder and scores the result; with `ControlNetConfig.output = "residual"` the prediction is the current
+state plus the change the edit makes to the autoencoder's reconstruction (`hairbot.dynamics.residual`). The
+motion map [B, X, Y, Z, K, 2] enters as [B, 2K, X, Y, Z], channel 2k + j = map[..., k, j] (j = 0 distance /
+contact radius, j = 1 validity).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from hairbot.dynamics.autoencoder import HairAutoencoder, Latents, QuantizedLate
 from hairbot.dynamics.config import DynamicsModelConfig
 from hairbot.dynamics.losses import LossConfig, hair_losses
 from hairbot.dynamics.network import VolumetricNetwork, motion_inputs
+from hairbot.dynamics.residual import residual_output
 from hairbot.errors import ConfigError
 from hairbot.state.grid import HairState
 
@@ -75,6 +78,10 @@ class LatentEditor(VolumetricNetwork):
             raise ConfigError(f"{type(self).__name__}: {x.shape[0]} states but {motion.shape[0]} motion maps")
         quantized: QuantizedLatents = self.autoencoder.quantize(self.edit(x, motion))
         out = self.autoencoder.decode(quantized)
+        if self.config.controlnet.output == "residual":
+            with torch.no_grad():
+                base = self.autoencoder.decode(self.autoencoder.quantize(self.autoencoder.encode(x)))
+            out = residual_output(x, base, out)
         if target is None:
             commit = torch.stack(quantized.commitments).sum()
             return out, {"commitment": commit}
