@@ -16,8 +16,9 @@ the identity model's costs all tie, so it has no ranking) from both states and s
 objective against the goal; the table gives Spearman's rho, Kendall's tau-b, whether the best sample is the
 same, the regret (oracle cost of the estimate's best less the oracle best) and the estimate's perception error
 (CD_point mean). The "floor" row of each style (views 0) scores a second oracle state, the same strands moved
-`--floor-shift-mm` (2 mm, a fifth of a cpu-small voxel) sideways: how much of the order survives a change of
-the input far smaller than the perception errors (`--floor-shift-mm 0` skips it). --json writes every case, the
+`--floor-shift-mm` (2 mm, a fifth of a cpu-small voxel) sideways: how much of the order survives a small change
+of the input that no camera causes (its CD_point to the strands is about the estimates'; `--floor-shift-mm 0`
+skips it). --json writes every case, the
 means per view count and the machine.
 """
 
