@@ -63,6 +63,19 @@ class LatentEditor(VolumetricNetwork):
             return "v-1layer"
         return {"controlnet": "dymo", "film": "v-film"}[self.config.controlnet.conditioning]
 
+    def reconstruction(self, x: torch.Tensor) -> StateOutput:
+        """The autoencoder's decoding of its own latents of x [B, 4, *V0]. In eval mode a batch of one repeated
+        state (a planner's samples from one current state) is encoded once."""
+        ae = self.autoencoder
+        if not ae.training and x.shape[0] > 1 and bool((x == x[:1]).all()):
+            one = ae.decode(ae.quantize(ae.encode(x[:1])))
+            b = x.shape[0]
+            return StateOutput(
+                occupancy_logits=one.occupancy_logits.expand(b, *one.occupancy_logits.shape[1:]),
+                orientation=one.orientation.expand(b, *one.orientation.shape[1:]),
+            )
+        return ae.decode(ae.quantize(ae.encode(x)))
+
     def forward(
         self,
         x: HairState | torch.Tensor,
@@ -80,7 +93,7 @@ class LatentEditor(VolumetricNetwork):
         out = self.autoencoder.decode(quantized)
         if self.config.controlnet.output == "residual":
             with torch.no_grad():
-                base = self.autoencoder.decode(self.autoencoder.quantize(self.autoencoder.encode(x)))
+                base = self.reconstruction(x)
             out = residual_output(x, base, out)
         if target is None:
             commit = torch.stack(quantized.commitments).sum()

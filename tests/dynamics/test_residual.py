@@ -68,3 +68,14 @@ def test_an_untrained_residual_model_is_the_identity():
     occupied = states.occupancy.bool()
     assert torch.equal(out.occupancy_logits > 0, occupied)
     assert torch.allclose(out.orientation[occupied], states.orientation[occupied].float(), atol=1e-5)
+
+
+def test_a_batch_of_one_repeated_state_is_reconstructed_once_with_the_same_result():
+    model = build_model(tiny_config(output="residual"), pretrained()).freeze_pretrained().eval()
+    x = state_inputs(tiny_states(1, seed=9)).expand(3, -1, -1, -1, -1).contiguous()
+    with torch.no_grad():
+        once = model.reconstruction(x)
+        ae = model.autoencoder
+        each = ae.decode(ae.quantize(ae.encode(x)))
+    assert torch.allclose(once.occupancy_logits, each.occupancy_logits, atol=1e-5)
+    assert torch.allclose(once.orientation, each.orientation, atol=1e-5)
