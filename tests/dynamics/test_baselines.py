@@ -81,7 +81,11 @@ def test_save_load_round_trip_predicts_the_same(name, tmp_path):
 
 
 def test_files_without_an_architecture_are_latent_editing_and_mismatches_are_one_line(tmp_path):
-    assert read_config(load_model_folder("cpu-small")) == DynamicsModelConfig.preset("cpu-small")
+    shipped = json.loads((load_model_folder("cpu-small") / CONFIG_FILE).read_text())
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / CONFIG_FILE).write_text(json.dumps({k: v for k, v in shipped.items() if k != "architecture"}))
+    assert read_config(old) == DynamicsModelConfig.preset("cpu-small-residual")
     folder = save_model(build_model(model_preset("v-unet-tiny")), tmp_path / "m")
     meta = json.loads((folder / CONFIG_FILE).read_text())
     (folder / CONFIG_FILE).write_text(
