@@ -32,19 +32,7 @@ def launch_step(solver: HairSolver) -> None:
 
     for k in range(cfg.substeps):
         a0, a1 = k / cfg.substeps, (k + 1) / cfg.substeps
-        launch(
-            kernels.interpolate_poses,
-            W,
-            solver.head_pose0,
-            solver.head_pose1,
-            solver.tool_tip0,
-            solver.tool_axis0,
-            solver.tool_tip1,
-            solver.tool_axis1,
-            a0,
-            a1,
-            solver.poses,
-        )
+        launch_substep_poses(solver, a0, a1)
         launch(
             kernels.integrate,
             P,
@@ -65,27 +53,9 @@ def launch_step(solver: HairSolver) -> None:
             N,
             S,
         )
-        solver.awake.zero_()
-        launch(
-            kernels.prepare_solve,
-            P,
-            solver.x_start,
-            solver.gravity_on,
-            solver.paused,
-            solver.tool_collider,
-            solver.tool_active,
-            solver.head_pose0,
-            solver.head_pose1,
-            solver.poses,
-            cfg.particle_radius,
-            solver.awake,
-            N,
-            S,
-        )
-        if solver.contact_grid is not None:
-            grid = solver.contact_grid
-            grid.build(solver.x, solver.x_start, solver.inv_mass)
-            grid.collide(cfg.particle_radius, cfg.hair_friction, solver.contact_threads)
+        launch_prepare(solver)
+        grid = launch_inter_strand_contacts(solver)
+        if grid is not None:
             launch(
                 contacts.apply_contact_deltas,
                 P,
@@ -132,18 +102,84 @@ def launch_step(solver: HairSolver) -> None:
         )
         if solver.split_sweep:
             _sweep_and_finish(solver, G, N)
-    if cfg.gravity_mode == "scheduled":
-        launch(
-            kernels.schedule_gravity,
-            G,
-            solver.x,
-            solver.rest_head,
+    launch_step_end(solver)
+
+
+def launch_substep_poses(solver: HairSolver, a0: float, a1: float) -> None:
+    """Head and tool poses of every world at the substep's start and end fractions a0, a1 of the step."""
+    wp.launch(
+        kernels.interpolate_poses,
+        dim=solver.num_worlds,
+        device=solver.device,
+        inputs=[
+            solver.head_pose0,
             solver.head_pose1,
+            solver.tool_tip0,
+            solver.tool_axis0,
+            solver.tool_tip1,
+            solver.tool_axis1,
+            a0,
+            a1,
+            solver.poses,
+        ],
+    )
+
+
+def launch_prepare(solver: HairSolver) -> None:
+    """Clear the awake flags and mark the particles the solve and contacts must visit this substep."""
+    S, N = solver.num_strands, solver.num_vertices
+    solver.awake.zero_()
+    wp.launch(
+        kernels.prepare_solve,
+        dim=solver.num_worlds * S * N,
+        device=solver.device,
+        inputs=[
+            solver.x_start,
             solver.gravity_on,
             solver.paused,
-            cfg.gravity_threshold,
+            solver.tool_collider,
+            solver.tool_active,
+            solver.head_pose0,
+            solver.head_pose1,
+            solver.poses,
+            solver.config.particle_radius,
+            solver.awake,
             N,
             S,
+        ],
+    )
+
+
+def launch_inter_strand_contacts(solver: HairSolver):
+    """Build the contact grid and collide it (the deltas stay in the grid); the grid, or None when
+    inter-strand contacts are off."""
+    grid = solver.contact_grid
+    if grid is not None:
+        cfg = solver.config
+        grid.build(solver.x, solver.x_start, solver.inv_mass)
+        grid.collide(cfg.particle_radius, cfg.hair_friction, solver.contact_threads)
+    return grid
+
+
+def launch_step_end(solver: HairSolver) -> None:
+    """After the substeps: gravity scheduling (its mode 'scheduled') and the step's end poses become the next
+    step's start poses."""
+    cfg = solver.config
+    if cfg.gravity_mode == "scheduled":
+        wp.launch(
+            kernels.schedule_gravity,
+            dim=solver.num_worlds * solver.num_strands,
+            device=solver.device,
+            inputs=[
+                solver.x,
+                solver.rest_head,
+                solver.head_pose1,
+                solver.gravity_on,
+                solver.paused,
+                cfg.gravity_threshold,
+                solver.num_vertices,
+                solver.num_strands,
+            ],
         )
     wp.copy(solver.head_pose0, solver.head_pose1)
     wp.copy(solver.tool_tip0, solver.tool_tip1)

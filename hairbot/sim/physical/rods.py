@@ -14,9 +14,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
-from hairbot.sim import contacts, kernels
+from hairbot.sim import contacts
 from hairbot.sim.config import SimConfig
 from hairbot.sim.kernels import direct_solve as ds
+from hairbot.sim.launch import launch_inter_strand_contacts, launch_prepare, launch_step_end, launch_substep_poses
 from hairbot.sim.material import Material, RodProperties, joint_lengths, rod_properties, strand_materials
 from hairbot.sim.physical.frames import darboux, rest_frames
 
@@ -160,19 +161,7 @@ def launch_rod_step(solver: HairSolver) -> None:
 
     for k in range(cfg.substeps):
         a0, a1 = k / cfg.substeps, (k + 1) / cfg.substeps
-        launch(
-            kernels.interpolate_poses,
-            W,
-            solver.head_pose0,
-            solver.head_pose1,
-            solver.tool_tip0,
-            solver.tool_axis0,
-            solver.tool_tip1,
-            solver.tool_axis1,
-            a0,
-            a1,
-            solver.poses,
-        )
+        launch_substep_poses(solver, a0, a1)
         launch(
             ds.integrate_rods,
             (G, N),
@@ -190,27 +179,9 @@ def launch_rod_step(solver: HairSolver) -> None:
             a1,
             S,
         )
-        solver.awake.zero_()
-        launch(
-            kernels.prepare_solve,
-            G * N,
-            solver.x_start,
-            solver.gravity_on,
-            solver.paused,
-            solver.tool_collider,
-            solver.tool_active,
-            solver.head_pose0,
-            solver.head_pose1,
-            solver.poses,
-            cfg.particle_radius,
-            solver.awake,
-            N,
-            S,
-        )
-        if solver.contact_grid is not None:
-            grid = solver.contact_grid
-            grid.build(solver.x, solver.x_start, solver.inv_mass)
-            grid.collide(cfg.particle_radius, cfg.hair_friction, solver.contact_threads)
+        launch_prepare(solver)
+        grid = launch_inter_strand_contacts(solver)
+        if grid is not None:
             rods.contact_shift.zero_()
             launch(
                 contacts.apply_contact_deltas,
@@ -245,19 +216,4 @@ def launch_rod_step(solver: HairSolver) -> None:
             rods.params,
             S,
         )
-    if cfg.gravity_mode == "scheduled":
-        launch(
-            kernels.schedule_gravity,
-            G,
-            solver.x,
-            solver.rest_head,
-            solver.head_pose1,
-            solver.gravity_on,
-            solver.paused,
-            cfg.gravity_threshold,
-            N,
-            S,
-        )
-    wp.copy(solver.head_pose0, solver.head_pose1)
-    wp.copy(solver.tool_tip0, solver.tool_tip1)
-    wp.copy(solver.tool_axis0, solver.tool_axis1)
+    launch_step_end(solver)
