@@ -20,7 +20,7 @@ import torch
 from hairbot.dynamics.baseline_config import PointGNNConfig, VUNetConfig
 from hairbot.dynamics.losses import LossConfig
 from hairbot.dynamics.point_losses import PointLossConfig
-from hairbot.dynamics.training.hair_tasks import stack_states
+from hairbot.dynamics.training.hair_tasks import collate_transitions
 
 
 class _ExportTask:
@@ -46,11 +46,7 @@ class VUNetTask(_ExportTask):
         self.model = VUNetDynamics(config)
 
     def collate(self, items: Sequence[dict]) -> dict:
-        return {
-            "x": stack_states(items),
-            "target": stack_states(items, "next_"),
-            "motion": torch.stack([torch.as_tensor(it["motion"]) for it in items]).float(),  # [B, X, Y, Z, K, 2]
-        }
+        return collate_transitions(items)
 
     def loss(self, batch: dict) -> dict[str, torch.Tensor]:
         _, losses = self.model(batch["x"], batch["motion"], batch["target"], self.loss_config)

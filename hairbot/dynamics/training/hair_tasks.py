@@ -32,6 +32,15 @@ def stack_states(items: Sequence[dict], prefix: str = "") -> torch.Tensor:
     return torch.cat([occ[:, None], ori.movedim(-1, 1)], dim=1)
 
 
+def collate_transitions(items: Sequence[dict]) -> dict:
+    """A batch of transitions: {"x", "target": [B, 4, X, Y, Z] states, "motion": [B, X, Y, Z, K, 2] maps}."""
+    return {
+        "x": stack_states(items),
+        "target": stack_states(items, "next_"),
+        "motion": torch.stack([torch.as_tensor(it["motion"]) for it in items]).float(),
+    }
+
+
 class PretrainTask:
     """Phase 1: the two-level VQ autoencoder reconstructs each state (EMA codebooks update in training)."""
 
@@ -69,11 +78,7 @@ class DynamicsTask:
         self.model = build_model(config, autoencoder).freeze_pretrained()  # copies taken from the loaded weights
 
     def collate(self, items: Sequence[dict]) -> dict:
-        return {
-            "x": stack_states(items),
-            "target": stack_states(items, "next_"),
-            "motion": torch.stack([torch.as_tensor(it["motion"]) for it in items]).float(),  # [B, X, Y, Z, K, 2]
-        }
+        return collate_transitions(items)
 
     def loss(self, batch: dict) -> dict[str, torch.Tensor]:
         _, losses = self.model(batch["x"], batch["motion"], batch["target"], self.loss_config)
