@@ -90,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     resolve_device(config.device)
     check_run_dir(out, config, args.resume, task=args.phase)
     phase = make_phase(args.phase, data, config)
+    finished = False
     try:
         summary = train(
             phase.make_task,
@@ -100,8 +101,9 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=not args.no_progress,
         )
+        finished = True
     finally:
-        teardown_distributed()
+        teardown_distributed(synchronize=finished)
     if summary["world_size"] == 1 or _rank() == 0:
         print(json.dumps(summary, indent=2))
         sys.stdout.flush()
