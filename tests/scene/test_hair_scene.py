@@ -79,3 +79,17 @@ def test_refuses_a_trajectory_that_does_not_start_at_the_arm(hair):
     scene.set_arm_qpos(scene.arm_qpos + 0.1)
     with pytest.raises(ExecutionError, match="from the trajectory's start"):
         SimExecutor(scene).execute(checked)
+
+
+def test_cosserat_hair_can_be_placed_and_run_on():
+    """The `physical` preset's hair placed elsewhere (a settled copy): positions taken exactly, frames turned
+    with the segments, and the coupled scene steps on from it."""
+    hair = make_hairstyle("bob_fringe", num_strands=6, num_vertices=8, seed=0)
+    scene = HairScene(hair, SimConfig.preset("physical"))
+    moved = scene.hair_positions().copy()
+    moved[:, 2:, 2] -= 0.002 * np.arange(1, moved.shape[1] - 1)  # a sag growing toward the tips
+    scene.set_hair_positions(moved)
+    np.testing.assert_allclose(scene.hair_positions(), moved, atol=1e-6)
+    for _ in range(10):
+        scene.step()
+    assert np.isfinite(scene.hair_positions()).all()

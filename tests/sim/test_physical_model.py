@@ -130,3 +130,30 @@ def test_a_comb_stroke_moves_cosserat_hair_with_every_contact_on():
     moved = np.linalg.norm(solver.positions()[0] - rest, axis=-1).max()
     assert force > 0.0 and moved > 2e-3
     assert solver.speed_capped_count().sum() == 0
+
+
+def test_placing_cosserat_hair_turns_each_frame_onto_its_new_segment():
+    """`CosseratRods.state_for_positions`: the state of hair moved elsewhere (a settled copy, a loaded file):
+    every frame's d3 along its new segment, unit quaternions, frames of unmoved segments unchanged; then the
+    solver runs on from it and the hair stays finite and in one piece."""
+    from hairbot.sim.physical.frames import qrotate
+
+    hair = np.stack([helix(1)[0], helix(-1)[0]])
+    solver = HairSolver(hair, free_physical(), device="cpu", material=rod_material())
+    rods = solver.rods
+    x = rods.positions_solver()
+    same = rods.state_for_positions(x)
+    np.testing.assert_allclose(same["q"][:, :-1], rods.arrays.q.numpy()[:, :-1], atol=1e-6)
+    moved = x.copy()
+    moved[:, 1:] += 0.004 * np.sin(np.arange(1, x.shape[1]))[None, :, None] * np.array([1.0, -0.5, 0.3])
+    state = rods.state_for_positions(moved)
+    q = state["q"][:, :-1].astype(np.float64)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-6)
+    e = np.diff(moved, axis=1)
+    d3 = qrotate(q, np.broadcast_to([0.0, 0.0, 1.0], q[..., :3].shape))
+    np.testing.assert_allclose(d3, e / np.linalg.norm(e, axis=-1, keepdims=True), atol=1e-5)
+    np.testing.assert_allclose(state["x_rel"] + rods.anchor64[:, None], moved, atol=1e-6)
+    rods.set(state)
+    for _ in range(5):
+        solver.step()
+    assert np.isfinite(solver.positions()).all()

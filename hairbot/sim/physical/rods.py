@@ -19,7 +19,7 @@ from hairbot.sim.config import SimConfig
 from hairbot.sim.kernels import direct_solve as ds
 from hairbot.sim.launch import launch_inter_strand_contacts, launch_prepare, launch_step_end, launch_substep_poses
 from hairbot.sim.material import Material, RodProperties, joint_lengths, rod_properties, strand_materials
-from hairbot.sim.physical.frames import darboux, rest_frames
+from hairbot.sim.physical.frames import darboux, qmul, rest_frames
 
 if TYPE_CHECKING:
     from hairbot.sim.solver import HairSolver
@@ -137,11 +137,37 @@ class CosseratRods:
         a = self.arrays
         return {"x_rel": a.x.numpy().copy(), "q": a.q.numpy().copy(), "omega": a.omega.numpy().copy()}
 
+    def state_for_positions(self, positions: np.ndarray) -> dict[str, np.ndarray]:
+        """The rod state (`get`'s form) of the strands placed at positions [G, N, 3] m, solver frame, at rest:
+        each segment's current frame turned by the least rotation onto the segment's new direction (its twist
+        about the segment kept), no angular velocity."""
+        x = np.asarray(positions, np.float64).reshape(self.num_strands, self.num_vertices, 3)
+        old = self.positions_solver()
+        q = self.arrays.q.numpy().astype(np.float64)
+        t0, t1 = (_unit(np.diff(p, axis=1)) for p in (old, x))
+        turn = np.concatenate([np.cross(t0, t1), 1.0 + np.sum(t0 * t1, axis=-1, keepdims=True)], axis=-1)
+        back = turn[..., 3] < 1e-9  # a segment turned right round: a half-turn about any normal of t0
+        turn[back] = np.concatenate([_unit(np.cross(t0[back], _least_axis(t0[back]))), np.zeros((back.sum(), 1))], 1)
+        turn /= np.linalg.norm(turn, axis=-1, keepdims=True)
+        q[:, :-1] = qmul(turn, q[:, :-1])
+        q[:, :-1] /= np.linalg.norm(q[:, :-1], axis=-1, keepdims=True)
+        x_rel = (x - self.anchor64[:, None]).astype(np.float32)
+        return {"x_rel": x_rel, "q": q.astype(np.float32), "omega": np.zeros_like(self.arrays.omega.numpy())}
+
     def set(self, state: dict[str, np.ndarray]) -> None:
         a = self.arrays
         a.x.assign(state["x_rel"])
         a.q.assign(state["q"])
         a.omega.assign(state["omega"])
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+
+
+def _least_axis(v: np.ndarray) -> np.ndarray:
+    """[M, 3] the coordinate axis least aligned with each v [M, 3]."""
+    return np.eye(3)[np.argmin(np.abs(v), axis=-1)]
 
 
 def launch_rod_step(solver: HairSolver) -> None:
