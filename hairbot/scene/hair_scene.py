@@ -136,18 +136,15 @@ class HairScene:
         if x.shape != now.positions.shape[1:] or not np.isfinite(x).all():
             raise ConfigError(f"hair positions: expected finite {now.positions.shape[1:]}, got {x.shape}")
         T = matrix(now.head_pose.astype(np.float64))[0]  # T_solver_head
-        placed = x.astype(np.float64) @ T[:3, :3].T + T[:3, 3]  # solver frame
-        rods = self.solver.rods
         self.solver.set_state(
             SolverState(
-                positions=placed[None].astype(np.float32),
+                positions=(x.astype(np.float64) @ T[:3, :3].T + T[:3, 3])[None].astype(np.float32),
                 velocities=np.zeros_like(now.positions),
                 gravity_on=now.gravity_on,
                 resting=np.zeros_like(now.resting),
                 head_pose=now.head_pose,
                 tool=now.tool,
                 steps=now.steps,
-                rods=None if rods is None else rods.state_for_positions(placed),
             )
         )
 

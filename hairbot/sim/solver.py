@@ -392,15 +392,16 @@ class HairSolver:
         )
 
     def set_state(self, state: SolverState) -> None:
-        """Rewind every world to `state` (from `get_state` of a solver of the same shape)."""
+        """Rewind every world to `state` (from `get_state` of a solver of the same shape). Cosserat strands
+        given a state without rod data (positions only: an 'xpbd' solver's state, settled or loaded hair) get
+        frames turned onto the given segments and no spin (`CosseratRods.state_for_positions`)."""
         shape = (self.num_worlds, self.num_strands, self.num_vertices, 3)
         if state.positions.shape != shape:
             raise HairInputError(f"state positions shape {state.positions.shape} != solver shape {shape}")
         self.x.assign(state.positions.reshape(-1, 3))
         if self.rods is not None:
-            if state.rods is None:
-                raise HairInputError("state holds no Cosserat rod state (taken from an 'xpbd' solver)")
-            self.rods.set(state.rods)
+            rods = state.rods if state.rods is not None else self.rods.state_for_positions(state.positions)
+            self.rods.set(rods)
         self.v.assign(state.velocities.reshape(-1, 3))
         self.gravity_on.assign(state.gravity_on.reshape(-1))
         # A strand given velocities is no longer at rest.
