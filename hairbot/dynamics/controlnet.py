@@ -93,7 +93,7 @@ class ControlNetDynamics(LatentEditor):
         ae = self.autoencoder
         m0 = self.motion_encoder(motion)  # [B, C_m, *V0]
         c_bottom = self.control_bottom(torch.cat([x, m0], dim=1))  # [B, D1, *V1]
-        h_bottom = ae.encoder_bottom(x)
+        h_bottom = self.frozen_bottom(x)
         h_bottom = h_bottom + self.zero_bottom(self.fuse_bottom(h_bottom, c_bottom))
         if not self.config.autoencoder.hierarchical:
             return Latents(bottom=h_bottom, top=None)

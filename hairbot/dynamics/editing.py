@@ -67,14 +67,23 @@ class LatentEditor(VolumetricNetwork):
         """The autoencoder's decoding of its own latents of x [B, 4, *V0]. In eval mode a batch of one repeated
         state (a planner's samples from one current state) is encoded once."""
         ae = self.autoencoder
-        if not ae.training and x.shape[0] > 1 and bool((x == x[:1]).all()):
-            one = ae.decode(ae.quantize(ae.encode(x[:1])))
-            b = x.shape[0]
-            return StateOutput(
-                occupancy_logits=one.occupancy_logits.expand(b, *one.occupancy_logits.shape[1:]),
-                orientation=one.orientation.expand(b, *one.orientation.shape[1:]),
-            )
-        return ae.decode(ae.quantize(ae.encode(x)))
+        return self._once_per_state(lambda y: ae.decode(ae.quantize(ae.encode(y))), x)
+
+    def frozen_bottom(self, x: torch.Tensor) -> torch.Tensor:
+        """The frozen bottom encoder's features of x [B, 4, *V0] -> [B, D1, *V1]; in eval mode a batch of one
+        repeated state is encoded once."""
+        return self._once_per_state(self.autoencoder.encoder_bottom, x)
+
+    def _once_per_state(self, fn, x: torch.Tensor):
+        """fn(x) of the frozen autoencoder (a tensor or a `StateOutput`); with the autoencoder in eval mode and
+        every state of x the same, fn runs on the first alone and its output is expanded to the batch (views)."""
+        if self.autoencoder.training or x.shape[0] < 2 or not bool((x == x[:1]).all()):
+            return fn(x)
+        one, b = fn(x[:1]), x.shape[0]
+        grow = lambda t: t.expand(b, *t.shape[1:])  # noqa: E731
+        if isinstance(one, StateOutput):
+            return StateOutput(occupancy_logits=grow(one.occupancy_logits), orientation=grow(one.orientation))
+        return grow(one)
 
     def forward(
         self,

@@ -57,7 +57,7 @@ class FiLMDynamics(LatentEditor):
         """x [B, 4, *V0], motion [B, 2K, *V0] -> modulated (h_bottom', h_top')."""
         ae = self.autoencoder
         e = self.motion_encoder(motion)  # [B, E]
-        h_bottom = self._modulate(ae.encoder_bottom(x), self.film_bottom(e))
+        h_bottom = self._modulate(self.frozen_bottom(x), self.film_bottom(e))
         if not self.config.autoencoder.hierarchical:
             return Latents(bottom=h_bottom, top=None)
         h_top = self._modulate(ae.encoder_top(h_bottom), self.film_top(e))

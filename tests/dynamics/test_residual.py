@@ -79,3 +79,7 @@ def test_a_batch_of_one_repeated_state_is_reconstructed_once_with_the_same_resul
         each = ae.decode(ae.quantize(ae.encode(x)))
     assert torch.allclose(once.occupancy_logits, each.occupancy_logits, atol=1e-5)
     assert torch.allclose(once.orientation, each.orientation, atol=1e-5)
+    assert torch.allclose(model.frozen_bottom(x), ae.encoder_bottom(x), atol=1e-5)
+    assert model.frozen_bottom(x).stride(0) == 0  # encoded once, expanded
+    model.train()  # training the motion path: the frozen autoencoder stays in eval mode, still encoded once
+    assert model.frozen_bottom(x).stride(0) == 0
