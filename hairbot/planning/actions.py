@@ -19,29 +19,30 @@ a great-circle arc about the cranium centre with the tip `depth` above the scalp
 `ActionSpace.decode` turns a batch [B, 7] into `Stroke`s (the scalp rays of the whole batch are traced
 together); `prefilter` is the cheap check (the comb path stays over `allowed_regions`, the sampler's region
 rule, without cutting); `check` is the robot layer's (`plan_stroke` from an arm configuration: IK, timing,
-every safety rule; cached by parameters and start configuration), plus the face margin of the tool tip.
+every safety rule; cached by parameters and start configuration).
 
-The face margin: the safety layer's face_keepout rule measures only points whose nearest head surface point is
-on the face, so a tip over the scalp at the hairline passes however close it comes to the forehead or the
-temple (measured: 22 of 131 robot-checked MPPI draws came within 2 cm of FACE vertices, the closest 2.4 mm;
-tests/planning/test_plan_safety.py). `check` therefore also rejects ("face_margin") a trajectory whose sampled
-tool tip comes within `face_margin_m` of any head-mesh vertex labelled FACE or EYE (the rule's own wording).
+The face margin is the robot layer's face keep-out rule (`hairbot.robot.safety.check_face_keepout`: every
+point of the arm, tool and camera at least `SafetyConfig.face_margin_m` from the face, wherever its nearest
+head point is). `plan_stroke`'s own face_keepout still measures only points whose nearest head point is on the
+face (see `hairbot.robot.safety`: the shipped example stroke fails the full rule), so `check` runs the full
+rule (`hairbot.robot.safety.face_keepout`) on every trajectory `plan_stroke` accepts and rejects one that fails
+it as "face_margin". `ActionConfig.face_margin_m` reaches the robot layer: the space's `PlanConfig` asks the
+larger of it and the given `PlanConfig`'s own margin.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter, OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from hairbot.errors import ConfigError, SafetyViolation, UnreachablePose, require, require_range
 from hairbot.head import CRANIUM_CENTER, HeadModel, HeadRegion, default_head, head_regions
-from hairbot.stroke import STROKE_SMOOTHING_DEGREE, TOOL_RADIUS_M, Stroke, scalp_path
+from hairbot.stroke import STROKE_SMOOTHING_DEGREE, Stroke, scalp_path
 
 if TYPE_CHECKING:
     from hairbot.robot import CheckedTrajectory, PlanConfig
@@ -50,6 +51,9 @@ PARAMETERS = ("polar_deg", "azimuth_deg", "heading_deg", "length_m", "depth_m", 
 """Names of the action parameters, in the order of the last axis of a parameter tensor."""
 PERIODIC = ("heading_deg",)
 """Parameters that wrap around their range instead of being clipped to it."""
+REJECTION_REASONS = {"face_keepout": "face_margin"}
+"""`CheckStats.rejections` names of some robot safety rules (the rest count as "safety:<rule>"): the face rule
+counts as "face_margin" however it is reached."""
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -84,8 +88,9 @@ class ActionConfig:
     cache_size: int = 4096
     """Robot checks remembered (parameters and start configuration -> result)."""
     face_margin_m: float = 0.02
-    """Least distance from the sampled tool tip's surface to the face (head-mesh vertices labelled FACE or EYE),
-    m; the safety layer's face_margin_m (module docstring: why the planner checks it too). 0: off."""
+    """Least distance from the arm, tool and camera to the face, m: the robot check's
+    `SafetyConfig.face_margin_m` is the larger of this and the `PlanConfig`'s own (it can tighten the robot
+    layer's rule, never loosen it; 0: the robot layer's margin as given)."""
 
     def validate(self) -> "ActionConfig":
         need = lambda ok, name, expected: require(self, ok, name, expected)  # noqa: E731
@@ -139,7 +144,9 @@ class CheckStats:
 class ActionSpace:
     """The stroke parameter space: bounds, decode to strokes, the prefilter and the cached robot check.
 
-    plan_config: the robot layer's `PlanConfig` (None: its defaults); head: the head model (None: the default).
+    plan_config: the robot layer's `PlanConfig` (None: its defaults), with its face margin raised to
+    `ActionConfig.face_margin_m` where that is larger (`self.plan_config` is the one used); head: the head model
+    (None: the default).
     """
 
     def __init__(
@@ -151,7 +158,8 @@ class ActionSpace:
     ):
         self.config = (config or ActionConfig()).validate()
         self.head = head or default_head()
-        self.plan_config = plan_config
+        self.plan_config = _with_face_margin(plan_config, self.config.face_margin_m)
+        self._safety = self.plan_config.safety if self.plan_config is not None else None  # None: the defaults
         self.names = PARAMETERS
         b = self.config.bounds
         self.lower = torch.tensor(b[0], dtype=torch.float64)  # [D]
@@ -162,7 +170,6 @@ class ActionSpace:
         fit = np.linspace(-1.0, 1.0, self.config.poses)
         self._fit = np.polynomial.legendre.legvander(fit, min(STROKE_SMOOTHING_DEGREE, self.config.poses - 1))
         self._cache: OrderedDict[bytes, CheckedTrajectory | str] = OrderedDict()
-        self._face: cKDTree | None = None  # the FACE and EYE vertices, built on the first robot check
         self.stats = CheckStats()
 
     @property
@@ -233,7 +240,8 @@ class ActionSpace:
     def check(self, params: torch.Tensor | np.ndarray, q_start: np.ndarray | None = None) -> CheckedTrajectory | None:
         """The robot layer's verdict on one action [D] from q_start [6] rad (None: the home keyframe): its
         `CheckedTrajectory`, or None when IK, timing, a safety rule or the duration limit rejects it. Cached."""
-        from hairbot.robot import plan_stroke
+        from hairbot.robot import default_robot, plan_stroke
+        from hairbot.robot.safety import face_keepout
         from hairbot.robot.timing import TimingError
 
         p = _as_numpy(params).reshape(-1)
@@ -251,14 +259,14 @@ class ActionSpace:
             rows = checked.segment("stroke")
             duration = float(checked.t[rows][-1] - checked.t[rows][0])
             result: CheckedTrajectory | str = checked if duration <= self.config.max_duration_s else "too_slow"
-            if result is checked and self._face_clearance(checked.tool_tip_head) < self.config.face_margin_m:
+            if result is checked and not face_keepout(default_robot(), checked.q, self._safety, self.head).passed:
                 result = "face_margin"
         except UnreachablePose:
             result = "unreachable"
         except TimingError:
             result = "timing"
         except SafetyViolation as exc:
-            result = f"safety:{exc.rule}"
+            result = REJECTION_REASONS.get(exc.rule, f"safety:{exc.rule}")
         if isinstance(result, str):
             self.stats.rejections[result] += 1
         else:
@@ -269,18 +277,19 @@ class ActionSpace:
                 self._cache.popitem(last=False)
         return None if isinstance(result, str) else result
 
-    def _face_clearance(self, tips_head: np.ndarray) -> float:
-        """Least distance from tool tip samples [T, 3] m (head frame; the tip's radius off) to the face, m."""
-        if self.config.face_margin_m <= 0:
-            return math.inf
-        if self._face is None:
-            face = np.isin(self.head.vertex_regions, (HeadRegion.FACE, HeadRegion.EYE))
-            self._face = cKDTree(self.head.vertices[face].astype(np.float64))
-        distance, _ = self._face.query(np.asarray(tips_head, dtype=np.float64))
-        return float(distance.min()) - TOOL_RADIUS_M
-
 
 # ------------------------------------------------------------------------------------------------ helpers
+def _with_face_margin(plan_config: PlanConfig | None, face_margin_m: float) -> PlanConfig | None:
+    """plan_config with its safety face margin raised to face_margin_m (m) where that is larger (a copy; the
+    given one is left alone). None stays None when the defaults already ask as much."""
+    from hairbot.robot import PlanConfig
+
+    base = plan_config if plan_config is not None else PlanConfig()
+    if face_margin_m <= base.safety.face_margin_m:
+        return plan_config
+    return replace(base, safety=replace(base.safety, face_margin_m=face_margin_m))
+
+
 def _as_numpy(params: torch.Tensor | np.ndarray) -> np.ndarray:
     p = params.detach().cpu().numpy() if isinstance(params, torch.Tensor) else np.asarray(params)
     p = np.atleast_2d(p.astype(np.float64))

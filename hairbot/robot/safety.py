@@ -22,8 +22,16 @@ Rules (defaults in `SafetyConfig`, all distances in the head frame):
   table.
 - eye_keepout: no point of the arm, tool or camera (tip included) within `hairbot.head.EYE_RADIUS +
   eye_margin_m` of an eye centre.
-- face_keepout: no such point within `face_margin_m` of the face (surface points labelled FACE or EYE by
-  `hairbot.head.head_regions`).
+- face_keepout: no such point within `face_margin_m` (0.02 m) of the face. The rule, `check_face_keepout`,
+  measures every point to the face wherever its nearest head point is (a comb over the scalp at the hairline
+  is measured to the forehead and the temples, not to the scalp under it): the face is the head mesh's
+  triangles with a corner labelled FACE or EYE by `hairbot.head.head_regions` (`FaceSurface`), the distance
+  exact (point-triangle). `check_trajectory` still runs the older form (`_face_check`: only points whose
+  nearest head point is on the face), because the shipped example stroke (scenes/strokes/example_stroke.json)
+  fails the full rule (its first pose, at the front hairline, puts the tip sphere 16 mm and the comb's first
+  sample 11.5 mm from the forehead); `hairbot.planning.ActionSpace.check` runs the full
+  rule (`face_keepout`) on every stroke it accepts. Issue 25: switch `check_trajectory` to
+  `check_face_keepout` once the example stroke keeps the margin.
 - tool_tip_in_head: the tip centre no deeper than `tip_penetration_allowance_m` inside the head.
 - tool_shaft_clearance: the comb shaft, from `shaft_check_from_tip_m` above the tip to the adapter, outside the
   head (signed distance >= the shaft radius).
@@ -46,9 +54,18 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from hairbot.errors import ConfigError
-from hairbot.head import EYE_CENTERS, EYE_RADIUS, HeadModel, HeadRegion, default_head, head_regions
+from hairbot.head import (
+    EYE_CENTERS,
+    EYE_RADIUS,
+    HeadModel,
+    HeadRegion,
+    _point_triangle_distance,
+    default_head,
+    head_regions,
+)
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.geometry import (  # noqa: F401  (arm_geometry, head_distance: re-exported)
     TOOL_SHAPES,
@@ -85,7 +102,8 @@ class SafetyConfig:
     eye_margin_m: float = 0.03
     """Keep-out sphere radius around each eye centre = EYE_RADIUS (18 mm) + this."""
     face_margin_m: float = 0.02
-    """Keep out of this distance from the face surface."""
+    """Every point of the arm, tool and camera (its radius off) stays this far from the face surface (the mesh
+    triangles with a FACE or EYE corner), m, wherever its nearest head point is. 0: may touch the face."""
     tip_penetration_allowance_m: float = 0.0
     """The tool tip centre may be at most this deep inside the head surface (0: on or outside it)."""
     shaft_check_from_tip_m: float = 0.03
@@ -282,9 +300,7 @@ def check_trajectory(
         )
     )
 
-    all_pts = np.concatenate([geo.points, geo.tip[:, None]], axis=1)  # [T, P+1, 3]
-    all_r = np.concatenate([geo.radius, [TOOL_RADIUS_M]])
-    all_names = [names[s] for s in geo.shape] + ["tool_tip"]
+    all_pts, all_r, all_names = _with_tip(geo)  # [T, P+1, 3], [P+1], P+1 names
     eye_d = np.sqrt(np.minimum(*(sqdist(all_pts, c) for c in EYE_CENTERS))) - all_r
     k, p = _argmin2(eye_d)
     checks.append(
@@ -371,6 +387,13 @@ def check_trajectory(
     return SafetyReport(checks=checks)
 
 
+def _with_tip(geo: ArmGeometry) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The geometry's points with the tool tip appended: (points [T, P+1, 3] m, radii [P+1] m, names)."""
+    points = np.concatenate([geo.points, geo.tip[:, None]], axis=1)
+    radius = np.concatenate([geo.radius, [TOOL_RADIUS_M]])
+    return points, radius, [geo.names[s] for s in geo.shape] + ["tool_tip"]
+
+
 def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> CheckResult:
     """Smallest capsule-capsule distance (minus both radii) between the link groups of SELF_PAIRS."""
     links, l0, l1, pi, pj, radii, half = self_pairs(robot)
@@ -410,13 +433,186 @@ def _self_clearance(robot: RobotModel, q: np.ndarray, config: SafetyConfig) -> C
     )
 
 
+FACE_REGIONS = (HeadRegion.FACE, HeadRegion.EYE)
+"""Head regions the face keep-out measures to."""
+
+
+@dataclass(frozen=True, eq=False)
+class FaceSurface:
+    """The face of a head mesh for the face keep-out: every triangle with a corner labelled FACE or EYE (a
+    conservative cover of the labelled region: it reaches up to one edge, 3.5 mm on the shipped mesh, past the
+    hairline), with a k-d tree of their corners. `FaceSurface.of(head)` builds it once per head."""
+
+    triangles: np.ndarray  # [F, 3, 3] m, head frame
+    corners: np.ndarray  # [V, 3] m, the triangles' corners
+    incident: np.ndarray  # [V, K] int, the triangles at each corner (-1: padding)
+    cover_m: float
+    """Every point of a triangle lies within this of one of its corners, m (the longest edge / sqrt(3): for
+    barycentric weights w, min_i |x - v_i|^2 <= sum_i w_i |x - v_i|^2 = sum_(i<j) w_i w_j |v_i - v_j|^2 <= L^2 / 3)."""
+    lo: np.ndarray  # [3] m, bounding box of the triangles
+    hi: np.ndarray  # [3] m
+    tree: cKDTree
+
+    @classmethod
+    def of(cls, head: HeadModel) -> "FaceSurface | None":
+        """The face of `head` (cached per head object); None when no vertex is labelled FACE or EYE."""
+        cached = _FACE_SURFACES.get(id(head))
+        if cached is not None and cached[0] is head:
+            return cached[1]
+        labelled = np.isin(head.vertex_regions, FACE_REGIONS)
+        faces = head.faces[labelled[head.faces].any(axis=1)]  # [F, 3]
+        surface = None
+        if len(faces):
+            used, local = np.unique(faces, return_inverse=True)
+            local = local.reshape(faces.shape)
+            corners = head.vertices[used].astype(np.float64)
+            triangles = corners[local]
+            edges = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=-1)  # [F, 3]
+            owner = np.argsort(local.ravel(), kind="stable")
+            count = np.bincount(local.ravel(), minlength=len(corners))
+            slot = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+            incident = np.full((len(corners), int(count.max())), -1, dtype=np.int64)
+            incident[local.ravel()[owner], slot] = owner // 3
+            surface = cls(
+                triangles=triangles,
+                corners=corners,
+                incident=incident,
+                cover_m=float(edges.max()) / math.sqrt(3.0) + 1e-9,
+                lo=corners.min(axis=0),
+                hi=corners.max(axis=0),
+                tree=cKDTree(corners),
+            )
+        if len(_FACE_SURFACES) > 8:
+            _FACE_SURFACES.clear()
+        _FACE_SURFACES[id(head)] = (head, surface)
+        return surface
+
+    def box_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance from points [..., 3] m to the triangles' bounding box (0 inside): a lower bound. -> [...]."""
+        p = np.asarray(points, dtype=np.float64)
+        return np.linalg.norm(np.maximum(np.maximum(self.lo - p, p - self.hi), 0.0), axis=-1)
+
+    def nearest_corner(self, points: np.ndarray, upper_m: float = math.inf) -> np.ndarray:
+        """Distance from points [N, 3] m to the nearest triangle corner, m (inf beyond upper_m): an upper bound
+        of the distance to the face, and that less `cover_m` a lower bound. -> [N]."""
+        d, _ = self.tree.query(np.asarray(points, dtype=np.float64).reshape(-1, 3), distance_upper_bound=upper_m)
+        return d
+
+    def distance(self, points: np.ndarray, nearest: np.ndarray | None = None) -> np.ndarray:
+        """Exact distance from points [N, 3] m to the face triangles, m, whatever the nearest head point is.
+        nearest: `nearest_corner` of the points, when known (finite). -> [N].
+
+        The closest face point y of p is at most `nearest` from p, and y's triangle has a corner within `cover_m`
+        of y: the triangles at the corners within nearest + cover_m of p contain it."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if nearest is None:
+            nearest = self.nearest_corner(p)
+        out = np.full(len(p), np.inf)
+        if len(p) == 0:
+            return out
+        balls = self.tree.query_ball_point(p, np.asarray(nearest) + self.cover_m)
+        count = np.array([len(b) for b in balls])
+        corner = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+        owner = np.repeat(np.arange(len(p)), count)
+        tri = self.incident[corner]  # [M, K]
+        owner = np.repeat(owner, tri.shape[1])
+        tri = tri.ravel()
+        pair = np.unique(owner[tri >= 0] * len(self.triangles) + tri[tri >= 0])
+        owner, tri = pair // len(self.triangles), pair % len(self.triangles)
+        t = self.triangles[tri]
+        np.minimum.at(out, owner, _point_triangle_distance(p[owner], t[:, 0], t[:, 1], t[:, 2]))
+        return out
+
+
+_FACE_SURFACES: dict[int, tuple[HeadModel, FaceSurface | None]] = {}
+
+
+def check_face_keepout(
+    points: np.ndarray,
+    radius: np.ndarray,
+    config: SafetyConfig,
+    head: HeadModel | None = None,
+    names: list[str] | None = None,
+    head_clearance: np.ndarray | None = None,
+) -> CheckResult:
+    """The face keep-out rule: the least clearance (m) from the points' spheres to the face (`FaceSurface`)
+    against `config.face_margin_m`, wherever their nearest head point is.
+
+    points [T, P, 3] m head frame; radius [P] m; names [P] (for the detail); head_clearance [T, P] m: the points'
+    signed distance to the head less their radius, when already computed. The value is exact (point-triangle
+    distances) where some sphere comes within face_margin_m + 1 cm of the face; otherwise it is that band, a
+    lower bound. A sphere's clearance to the face is at least its clearance to the head and to the face's
+    bounding box, and at least its distance to the nearest face corner less `FaceSurface.cover_m`: only the
+    spheres these bounds cannot settle are measured exactly."""
+    head = head or default_head()
+    band = config.face_margin_m + 0.01
+    limit = config.face_margin_m
+    face = FaceSurface.of(head)
+    if face is None:
+        return CheckResult(
+            rule="face_keepout",
+            passed=True,
+            value=None,
+            limit=limit,
+            unit="m",
+            bound="min",
+            detail="the head mesh has no FACE or EYE vertex",
+            skipped=True,
+        )
+    pts = np.asarray(points, dtype=np.float64)
+    r = np.asarray(radius, dtype=np.float64)
+    if head_clearance is None:
+        head_clearance = head_distance(head, pts) - r
+    k_idx, p_idx = np.nonzero(head_clearance < band)
+    near_box = face.box_distance(pts[k_idx, p_idx]) - r[p_idx] < band
+    k_idx, p_idx = k_idx[near_box], p_idx[near_box]
+    worst, where, who = band, None, ""
+    if len(k_idx):
+        q, rq = pts[k_idx, p_idx], r[p_idx]  # [N, 3], [N]
+        corner = face.nearest_corner(q, band + float(rq.max()) + face.cover_m)  # [N], inf: clear of the band
+        upper = corner - rq  # clearance <= this
+        lower = upper - face.cover_m  # clearance >= this
+        # Exact only where a sphere may beat the best upper bound (and the band).
+        need = np.flatnonzero(lower < min(float(upper.min()), band))
+        if len(need):
+            clearance = face.distance(q[need], corner[need]) - rq[need]
+            i = int(np.argmin(clearance))
+            if clearance[i] < band:
+                worst, where = float(clearance[i]), int(k_idx[need[i]])
+                who = names[p_idx[need[i]]] if names is not None else f"point {p_idx[need[i]]}"
+    if where is None:
+        return make_check(
+            "face_keepout",
+            worst,
+            limit,
+            "m",
+            "min",
+            None,
+            f"no point within {band * 100:.0f} cm of the face (lower bound)",
+        )
+    return make_check("face_keepout", worst, limit, "m", "min", where, f"{who} to the face surface")
+
+
+def face_keepout(
+    robot: RobotModel, q: np.ndarray, config: SafetyConfig | None = None, head: HeadModel | None = None
+) -> CheckResult:
+    """`check_face_keepout` on a joint trajectory q [T, 6] rad: every point of the arm, tool and camera (tip
+    included, sampled as `check_trajectory` samples them) against `config.face_margin_m`."""
+    config = config or SafetyConfig()
+    geo = arm_geometry(robot, np.asarray(q, dtype=np.float64), (config.point_spacing_m, config.tool_point_spacing_m))
+    points, radius, names = _with_tip(geo)
+    return check_face_keepout(points, radius, config, head, names)
+
+
 def _face_check(
     head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.ndarray, names: list[str], config: SafetyConfig
 ) -> CheckResult:
-    """Smallest clearance to the face among points whose nearest head surface point is on the face (or an eye).
+    """check_trajectory's face_keepout until the shipped example stroke passes the full rule (issue 25): the
+    smallest clearance to the face among points whose nearest head surface point is on the face (or an eye).
     Only points within a band of face_margin + 1 cm of the head, in front of the ears and below the highest
     hairline (the face's bounding region, enlarged by the band), are projected onto the surface; if none is on
-    the face the value reported is the band, a lower bound."""
+    the face the value reported is the band, a lower bound. A point over the scalp at the hairline passes
+    however close it comes to the forehead: `check_face_keepout` measures it."""
     band = config.face_margin_m + 0.01
     y, z = pts[..., 1], pts[..., 2]
     candidates = (dist < band) & (y > 0.02 - band) & (z < FACE_TOP_Z + band) & (z > FACE_BOTTOM_Z - band)

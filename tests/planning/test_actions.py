@@ -9,7 +9,8 @@ import torch
 from hairbot.errors import ConfigError
 from hairbot.head import CRANIUM_CENTER, HeadRegion, default_head, head_regions
 from hairbot.planning.actions import PARAMETERS, ActionConfig, ActionSpace
-from hairbot.robot import plan_stroke
+from hairbot.robot import PlanConfig, SafetyConfig, default_robot, plan_stroke
+from hairbot.robot.safety import face_keepout
 
 
 def uniform(space: ActionSpace, count: int, seed: int = 0) -> torch.Tensor:
@@ -74,6 +75,32 @@ def test_the_robot_check_is_cached_and_says_none_for_infeasible_actions():
     unreachable = torch.tensor([49.508, -35.974, -124.431, 0.058, 0.009, 0.07, 25.487], dtype=torch.float64)
     assert space.prefilter(unreachable[None])[0] and space.check(unreachable) is None
     assert space.stats.checked == 2 and space.stats.feasible == 1 and sum(space.stats.rejections.values()) == 1
+
+
+def test_a_stroke_at_the_forehead_is_rejected_by_the_robot_face_rule_as_face_margin():
+    """Over the scalp toward the forehead's hairline (the prefilter passes it): the comb comes within 2 cm of the
+    face, so the robot layer's face rule rejects it, counted as "face_margin"."""
+    space = ActionSpace()
+    near = np.array([90.0, 62.0, 180.0, 0.05, 0.006, 0.08, 30.0])
+    assert space.prefilter(near[None])[0]
+    assert space.check(near) is None and dict(space.stats.rejections) == {"face_margin": 1}
+    rule = face_keepout(default_robot(), plan_stroke(space.decode(near[None])[0], raise_on_violation=False).q)
+    assert not rule.passed and rule.value < 0.02
+
+
+def test_the_face_margin_reaches_the_robot_layer():
+    assert ActionSpace().plan_config is None  # the robot layer's defaults already ask 2 cm
+    wide = ActionSpace(ActionConfig(face_margin_m=0.05))
+    assert wide.plan_config.safety.face_margin_m == 0.05
+    # It tightens a given PlanConfig (a copy), never loosens it.
+    given = PlanConfig(safety=SafetyConfig(face_margin_m=0.03))
+    assert ActionSpace(ActionConfig(face_margin_m=0.0), plan_config=given).plan_config is given
+    tight = ActionSpace(ActionConfig(face_margin_m=0.04), plan_config=given).plan_config
+    assert tight.safety.face_margin_m == 0.04 and given.safety.face_margin_m == 0.03
+    assert tight.safety.eye_margin_m == given.safety.eye_margin_m and tight.ik == given.ik
+    # A crown stroke far from the face passes with 5 cm too.
+    crown = np.array([90.0, -20.0, 180.0, 0.06, 0.006, 0.08, 30.0])
+    assert wide.check(crown) is not None
 
 
 def test_bad_bounds_and_parameters_are_one_line_errors():

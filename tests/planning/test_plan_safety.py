@@ -14,10 +14,11 @@ and the head mesh:
     eye_keepout     the tip and the tool's centre line (tip to flange, 5 mm apart, the shaft's radius) stay
                     EYE_RADIUS + 3 cm from both eye centres
     face_keepout    those points stay 2 cm (less half the mesh's longest edge) from every head-mesh vertex
-                    labelled FACE or EYE (the safety rule's own words, "within face_margin_m of the face"; its
-                    code measures only points whose nearest surface point is on the face, which let 22 of 131
-                    accepted draws over the scalp come within 2.4-18 mm of the forehead and the temples: the
-                    action space's check now enforces the margin, `ActionConfig.face_margin_m`)
+                    labelled FACE or EYE (the safety rule's own words, "within face_margin_m of the face"; the
+                    older code measured only points whose nearest surface point is on the face, which let 22
+                    of 131 accepted draws over the scalp come within 2.4-18 mm of the forehead and the temples:
+                    the action space's check now runs the robot layer's full rule,
+                    `hairbot.robot.safety.check_face_keepout`, issue 25)
     tip_outside     the tip centre is not inside the head (signed distance >= 0)
     workspace       the tip inside the safety layer's box
     speed           those points move at most 0.15 m/s while within 5 cm of the head (distance to the mesh's
