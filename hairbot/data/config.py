@@ -20,6 +20,7 @@ from hairbot.errors import ConfigError, require
 from hairbot.hair.styles import style_split
 from hairbot.sim import SimConfig
 from hairbot.sim.config import PRESET_SIZES
+from hairbot.sim.settle import SETTLE_S
 from hairbot.state.grid import GridConfig
 from hairbot.state.points import VOXEL_POINTS
 
@@ -85,6 +86,11 @@ class GenerateConfig:
     """Longest candidate transition, in consecutive segments (1: single segments only)."""
     settle_s: float = 0.3
     """Rest after each stroke, s, part of its last sub-motion."""
+    settle_s_gravity: float = SETTLE_S
+    """With gravity "always" (`sim.gravity_mode`): the longest each hairstyle settles under gravity, no comb,
+    before its first stroke, simulated s (`hairbot.data.simulate.settled_hair`); every world starts from the
+    settled hair. 0: from the procedural shape, which then sags everywhere during the first sub-motions.
+    Scheduled gravity never settles: undisturbed strands rest in their procedural shape."""
     tool_path: ToolPath = "arm"
     """'arm': the hair follows the checked arm trajectory's tool poses; 'stroke': the sampled stroke's
     (`--kinematic-only`; both pass the same robot check)."""
@@ -117,6 +123,7 @@ class GenerateConfig:
         need(self.segments >= 1, "segments", ">= 1")
         need(1 <= self.max_span <= self.segments, "max_span", f"in [1, segments = {self.segments}]")
         need(math.isfinite(self.settle_s) and self.settle_s >= 0, "settle_s", ">= 0 s")
+        need(math.isfinite(self.settle_s_gravity) and self.settle_s_gravity >= 0, "settle_s_gravity", ">= 0 s")
         need(self.tool_path in ("arm", "stroke"), "tool_path", "'arm' or 'stroke'")
         need(self.voxel_points >= 1, "voxel_points", ">= 1")
         need(self.key_poses >= 2, "key_poses", ">= 2")
@@ -125,6 +132,12 @@ class GenerateConfig:
         self.filters.validate()
         self.grid.validate()
         return self
+
+    @property
+    def settles(self) -> bool:
+        """Whether each hairstyle is settled under gravity before its first stroke (gravity "always" and a
+        settle time)."""
+        return self.sim.gravity_mode == "always" and self.settle_s_gravity > 0.0
 
     @property
     def spans_per_stroke(self) -> int:

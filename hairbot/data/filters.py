@@ -9,12 +9,14 @@
     excessive_force    the hair's force on the comb exceeded max_force_n (the safety layer's hair-force limit)
     small_change       fewer than max(1, ceil(min_moved_fraction * S)) strands moved more than moved_m
     nonlocal_change    more than max_far_moved_fraction * S strands that were still at rest (never disturbed:
-                       within the gravity threshold of their rest shape) started moving although every vertex
-                       of theirs was farther than far_m from the comb's path in the stroke so far (from its
-                       start to the end of the sub-motion): a cascade through the gravity scheduling and
-                       inter-strand contacts rather than combing (the paper's dynamics is about the near-motion
-                       region). Strands the comb moved in an earlier sub-motion and that are still settling,
-                       or that their settling neighbours push, are not a cascade and do not count.
+                       within the gravity threshold of where they were before the unit's first stroke, state
+                       row 0: the rest shape, or with gravity "always" the settled hair) started moving
+                       although every vertex of theirs was farther than far_m from the comb's path in the
+                       stroke so far (from its start to the end of the sub-motion): a cascade through the
+                       gravity scheduling and inter-strand contacts rather than combing (the paper's dynamics
+                       is about the near-motion region). Strands the comb moved in an earlier sub-motion and
+                       that are still settling, or that their settling neighbours push, are not a cascade and
+                       do not count.
 Removed candidates stay in the shard, marked (`transitions/reason`); loaders serve the kept ones.
 """
 
@@ -140,9 +142,9 @@ def moved_strands(
     device: str = "cpu",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per transition: strands that moved more than moved_m, and those of them that were at rest before it
-    (within the gravity threshold of their rest shape) and stayed farther than far_m from the comb's path
-    (path_tips/axes [P, 3]: its stroke so far; every vertex, before the motion). before, after: state rows;
-    duration_s: the path's duration, s. -> ([T] int, [T] int)."""
+    (within the gravity threshold of where they were at the unit's start, state row 0) and stayed farther than
+    far_m from the comb's path (path_tips/axes [P, 3]: its stroke so far; every vertex, before the motion).
+    before, after: state rows; duration_s: the path's duration, s. -> ([T] int, [T] int)."""
     f = config.filters
     moved = np.zeros(len(before), np.int64)
     far = np.zeros(len(before), np.int64)
@@ -161,7 +163,7 @@ def moved_strands(
             continue
         mask = largest_sq(displacement(b) - displacement(a)) > f.moved_m**2
         moved[t] = int(mask.sum())
-        started = mask & (largest_sq(displacement(a)) <= config.sim.gravity_threshold**2)
+        started = mask & (largest_sq(displacement(a) - displacement(0)) <= config.sim.gravity_threshold**2)
         if started.any():
             motion = Stroke(tips=path_tips[t], axes=path_axes[t], duration_s=max(float(duration_s[t]), 1e-3))
             xa = rest[started] + displacement(a)[started]

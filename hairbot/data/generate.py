@@ -37,8 +37,9 @@ while the solver steps on, the next unit's strokes are sampled and the last unit
 simulates (`generate_dataset(pipelined=...)`; the shards are the same).
 
 Rerunning the same command resumes: complete shards are skipped, interrupted ones redone from scratch. On the
-CPU a resumed or split run is byte-identical to an uninterrupted one (tested); on CUDA the solver's and the
-voxelizer's float atomics make a redone unit equal only up to round-off.
+CPU a resumed or split run is byte-identical to an uninterrupted one (tested; with gravity "always" each
+process settles its styles again, to the same bits); on CUDA the solver's and the voxelizer's float atomics
+make a redone unit equal only up to round-off.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ from hairbot.data.simulate import (
     generate_unit,
     robot_setup,
     sample_unit,
+    settled_hair,
     simulate_unit,
     step_unit,
     unit_solver,
@@ -97,6 +99,7 @@ __all__ = [
     "print_summary",
     "robot_setup",
     "sample_unit",
+    "settled_hair",
     "simulate_unit",
     "step_unit",
     "unit_solver",
@@ -220,10 +223,9 @@ def _write_or_check_manifest(root: Path, config: GenerateConfig, units: list[Wor
         write_json(root / MANIFEST, manifest)
         return
     old = read_manifest(root)
-    if old["config"] != manifest["config"]:
-        diff = sorted(
-            k for k in set(old["config"]) | set(manifest["config"]) if old["config"].get(k) != manifest["config"].get(k)
-        )
+    before, now = _content(old["config"]), _content(manifest["config"])
+    if before != now:
+        diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
         raise ConfigError(
             f"{root}: holds a dataset generated with another configuration (differs in {diff}); "
             "resume with the same arguments or choose another --out"
@@ -234,6 +236,16 @@ def _write_or_check_manifest(root: Path, config: GenerateConfig, units: list[Wor
             f"{old.get('code_version')}",
             stacklevel=3,
         )
+
+
+def _content(config: dict) -> dict:
+    """A manifest's config as far as it decides the data: `settle_s_gravity` only counts with gravity "always",
+    and a manifest written before the field existed settled nothing (0 s), so older datasets with scheduled
+    gravity resume and older ones with gravity "always" do not mix with settled shards."""
+    out = {"settle_s_gravity": 0.0, **config}
+    if out.get("sim", {}).get("gravity_mode") != "always":
+        del out["settle_s_gravity"]
+    return out
 
 
 def print_summary(summary: dict, stream=sys.stdout) -> None:

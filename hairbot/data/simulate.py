@@ -2,6 +2,13 @@
 batched `HairSolver`, record, check and voxelize the planned states, judge the candidate transitions
 (`hairbot.data.filters`) and write everything as one shard (layout: `hairbot.data.store`).
 
+With gravity "always" (the `physical` preset) the procedural hairstyle is no equilibrium: it would sag
+everywhere in the first sub-motions, which the `nonlocal_change` filter rightly removes. So each hairstyle is
+first settled under gravity, no comb (`settled_hair`: once per process and style, `hairbot.sim.settle`), and
+every world of its units starts from the settled state; the solver's rest shape stays the procedural one
+(`hair/rest`), the settled strands are state row 0 and the shard's `settled_s` says for how long. With
+scheduled gravity nothing is settled (`settled_s` 0) and the units are what they were.
+
 A world that has recorded its last state pauses (`HairSolver.set_paused`) while the others finish. On a GPU
 the recorded states can be checked and voxelized by a worker thread while the solver steps on
 (`simulate_unit(record_in_thread=True)`); the shard is the same. Positions in m, head frame; times in s.
@@ -33,6 +40,7 @@ from hairbot.hair.strands import Strands
 from hairbot.hair.styles import make_hairstyle
 from hairbot.head import default_head
 from hairbot.sim import HairSolver, checks
+from hairbot.sim.settle import SETTLE_DAMPING, SettledHair, settle_hair
 from hairbot.sim.solver import DIVERGENCE_LIMIT_M
 from hairbot.state.points import sample_strand_points
 from hairbot.state.voxelize import voxelize_points_torch
@@ -57,6 +65,29 @@ def _hairstyle(style: str, strands: int, vertices: int, seed: int):
     return make_hairstyle(style, num_strands=strands, num_vertices=vertices, seed=seed)
 
 
+def settled_hair(config: GenerateConfig, style: str, device: str = "cpu") -> SettledHair | None:
+    """The hairstyle `style` (at the config's sizes and seed) settled under gravity for at most
+    `config.settle_s_gravity` s with the config's physics, damped while settling (`SETTLE_DAMPING`), or None
+    where `config.settles` is false. A function of these only (bit for bit on the CPU), so a resumed or split
+    run starts its units from the same hair; computed once per process and style."""
+    if not config.settles:
+        return None
+    return _settled(style, config.strands, config.vertices, config.seed, config.sim, config.settle_s_gravity, device)
+
+
+@functools.lru_cache(maxsize=4)
+def _settled(style: str, strands: int, vertices: int, seed: int, sim, max_s: float, device: str) -> SettledHair:
+    hair = _hairstyle(style, strands, vertices, seed)
+    return settle_hair(
+        hair.positions,
+        sim,
+        twist_gap=hair.twist_gap,
+        device=device,
+        max_s=max_s,
+        damping=min(sim.damping, SETTLE_DAMPING),
+    )
+
+
 def sample_unit(config: GenerateConfig, unit: WorkUnit) -> tuple[Strands, list[SampledStroke], UnitPlan]:
     """A unit's hairstyle, its sampled strokes (robot-checked) and their layout in time: a function of the
     config and the unit only."""
@@ -70,9 +101,13 @@ def sample_unit(config: GenerateConfig, unit: WorkUnit) -> tuple[Strands, list[S
 
 
 def unit_solver(config: GenerateConfig, plan: UnitPlan, hair: Strands, device: str) -> HairSolver:
-    """The batched solver of a unit's worlds, at rest, its combs parked where they start."""
+    """The batched solver of a unit's worlds, at rest (with gravity "always": every world in the settled
+    state, `settled_hair`), its combs parked where they start."""
     rest = np.repeat(hair.positions.astype(np.float32)[None], plan.worlds, axis=0)
     solver = HairSolver(rest, config.sim, twist_gap=hair.twist_gap, device=device)
+    settled = settled_hair(config, hair.style, device)
+    if settled is not None:
+        solver.set_state(settled.state_for(plan.worlds))
     solver.set_tool(plan.tool_tip[:, 0], plan.tool_axis[:, 0], active=False, teleport=True)
     return solver
 
@@ -114,7 +149,8 @@ class SimulatedUnit:
     unit: WorkUnit
     strokes: list[SampledStroke]
     plan: UnitPlan
-    rest: np.ndarray  # [S, N, 3] float32 m, head frame
+    rest: np.ndarray  # [S, N, 3] float32 m, head frame: the solver's rest shape (the procedural hairstyle)
+    settled_s: float  # s the hair settled under gravity before the first stroke (0: it starts at rest)
     sim: RecordedStates
     writer: ShardWriter
     timings: dict[str, float]
@@ -138,13 +174,18 @@ def simulate_unit(
     hair, strokes, plan = sampled.result() if sampled is not None else sample_unit(config, unit)
     rest = hair.positions.astype(np.float32)
     timings["sample"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    settled = settled_hair(config, unit.style, device)  # (the units of a style after its first: cached)
+    timings["settle"] = time.perf_counter() - clock
     ends_at = np.bincount(
         plan.stroke_rows[plan.transitions[:, 0], plan.transitions[:, 2] + 1], minlength=plan.num_states
     )  # candidate transitions completed by each state
     writer = ShardWriter(root, unit.name)
     with writer:  # removes the temporary shard if the simulation fails
-        sim = _simulate(config, unit, plan, hair, writer, device, ends_at, on_transitions, timings, record_in_thread)
-    return SimulatedUnit(unit, strokes, plan, rest, sim, writer, timings)
+        sim = _simulate(
+            config, unit, plan, hair, settled, writer, device, ends_at, on_transitions, timings, record_in_thread
+        )
+    return SimulatedUnit(unit, strokes, plan, rest, 0.0 if settled is None else settled.seconds, sim, writer, timings)
 
 
 def finish_unit(config: GenerateConfig, done: SimulatedUnit, device: str = "cpu") -> UnitResult:
@@ -160,6 +201,7 @@ def finish_unit(config: GenerateConfig, done: SimulatedUnit, device: str = "cpu"
                 "unit": unit.to_dict(),
                 "seed": config.seed,
                 "sim": json_ready(dataclasses.asdict(config.sim)),
+                "settled_s": float(done.settled_s),
                 "code_version": code_version(),
                 "device": device,
                 "robot": robot_setup(),
@@ -186,7 +228,7 @@ def finish_unit(config: GenerateConfig, done: SimulatedUnit, device: str = "cpu"
 class RecordedStates:
     """What a unit's simulation recorded (the voxel grids go straight into the shard): M states, W worlds."""
 
-    displacement: np.ndarray  # [M, S, N, 3] float16 m, state - rest
+    displacement: np.ndarray  # [M, S, N, 3] float16 m, state - rest (row 0: the start, settled or at rest)
     valid: np.ndarray  # [M] bool, finite and within the divergence limit
     stretch: np.ndarray  # [M], largest |segment length / rest length - 1| (inf: invalid)
     penetration: np.ndarray  # [M] m, deepest free vertex inside the head (inf: invalid)
@@ -195,11 +237,13 @@ class RecordedStates:
 
 
 def _simulate(
-    config, unit, plan, hair, writer, device, ends_at, on_transitions, timings, record_in_thread: bool
+    config, unit, plan, hair, settled, writer, device, ends_at, on_transitions, timings, record_in_thread: bool
 ) -> RecordedStates:
-    """Run the unit's worlds, record and voxelize the planned states (written into the shard as they come;
-    `record_in_thread`: by a worker thread, in order, while the solver steps on)."""
+    """Run the unit's worlds from the rest shape or the `settled` hair, record and voxelize the planned states
+    (written into the shard as they come; `record_in_thread`: by a worker thread, in order, while the solver
+    steps on)."""
     rest = hair.positions.astype(np.float32)
+    start = rest if settled is None else settled.positions  # [S, N, 3] m: every world's hair at step 0
     head = default_head()
     W, M = plan.worlds, plan.num_states
     S, N = rest.shape[:2]
@@ -215,9 +259,11 @@ def _simulate(
         force=np.zeros((W, plan.steps + 1)),
         diverged_step=np.full(W, np.iinfo(np.int64).max),
     )
-    out.penetration[0] = checks.head_penetration(head, rest, pinned)
+    out.displacement[0] = (start - rest).astype(np.float16)
+    out.stretch[0] = checks.max_stretch(start, rest)
+    out.penetration[0] = checks.head_penetration(head, start, pinned)
     voxelizer = _Voxelizer(config, unit, device, occupancy, orientation)
-    voxelizer.add(0, rest)
+    voxelizer.add(0, start)
     record: dict[int, list[int]] = {}
     for r in range(1, M):
         record.setdefault(int(plan.state_step[r]), []).append(r)

@@ -17,16 +17,18 @@ Shard group (`S` strands, `N` vertices, `M` states, `T` candidate transitions, `
 `L` steps + 1, `K` key poses, grid `X, Y, Z`); every array zstd-compressed with checksums:
 
     attrs                  format, version, unit {name, style, split, index, first_motion, motions}, seed,
-                           sim (SimConfig), code_version, device, robot (the planner's PlanConfig,
-                           T_head_base), stats (counts, filtered per criterion, rejected strokes per reason),
-                           filter_names, strokes [E] (sampled parameters, world, motion index, rejected
-                           candidates' reasons)
-    hair/rest              [S, N, 3] float32 m   the style's rest strands (head frame)
+                           sim (SimConfig), settled_s (how long the hair settled under gravity before the
+                           first stroke, s; 0: it starts from hair/rest), code_version, device, robot (the
+                           planner's PlanConfig, T_head_base), stats (counts, filtered per criterion, rejected
+                           strokes per reason), filter_names, strokes [E] (sampled parameters, world, motion
+                           index, rejected candidates' reasons)
+    hair/rest              [S, N, 3] float32 m   the style's rest strands (head frame), the solver's rest shape
     states/occupancy       [M, X, Y, Z] bool     HairState occupancy, one chunk per state
     states/orientation     [M, X, Y, Z, 3] f16   HairState orientation (unit, canonical sign; 0 unoccupied)
     states/displacement    [M, S, N, 3] f16 m    strands = hair/rest + displacement (zeros compress away)
-    states/world, stroke, boundary, step [M] int32   where and when it was recorded (row 0: the rest state,
-                                                      world -1, stroke -1)
+    states/world, stroke, boundary, step [M] int32   where and when it was recorded (row 0: the start state,
+                                                      world -1, stroke -1: hair/rest, or where settled_s > 0
+                                                      the settled hair)
     states/valid           [M] bool              finite (not diverged); grids of invalid states are empty
     states/stretch         [M] f32               largest relative segment-length change vs rest
     states/penetration_m   [M] f32               deepest free vertex inside the head

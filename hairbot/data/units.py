@@ -74,7 +74,8 @@ def work_units(config: GenerateConfig) -> list[WorkUnit]:
 class UnitPlan:
     """When and where every stroke runs in a unit, which states are recorded, which transitions they form.
 
-    Steps are the solver's: state at step s = after s steps. Row 0 is the rest state shared by all worlds.
+    Steps are the solver's: state at step s = after s steps. Row 0 is the start state shared by all worlds
+    (the rest shape, or with gravity "always" the hair settled under gravity: `hairbot.data.simulate`).
     E strokes, M states, W worlds, T candidate transitions.
     """
 

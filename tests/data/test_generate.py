@@ -1,4 +1,5 @@
-"""Dataset generation: recorded shapes, locality of the changes, filters, resume after a kill, split runs, CLI."""
+"""Dataset generation: recorded shapes, locality of the changes, filters, resume after a kill, split runs, CLI,
+the start settled under gravity with the physical preset."""
 
 from __future__ import annotations
 
@@ -65,11 +66,11 @@ def clean(tmp_path_factory) -> Path:
     return root / "ds"
 
 
-def same_shards(a: Path, b: Path) -> None:
+def same_shards(a: Path, b: Path, shards: int = 2) -> None:
     """Every file of every shard and the manifest byte-identical."""
     assert filecmp.cmp(a / "dataset.json", b / "dataset.json", shallow=False)
     sa, sb = complete_shards(a), complete_shards(b)
-    assert sorted(sa) == sorted(sb) and len(sa) == 2
+    assert sorted(sa) == sorted(sb) and len(sa) == shards
     for name in sa:
         files_a = sorted(p.relative_to(sa[name]) for p in sa[name].rglob("*") if p.is_file())
         files_b = sorted(p.relative_to(sb[name]) for p in sb[name].rglob("*") if p.is_file())
@@ -282,6 +283,7 @@ def test_pipelined_units_equal_the_sequential_run(clean, tmp_path):
     summary = generate_dataset(tiny(), tmp_path, progress=False, pipelined=True)
     assert summary["units_done"] == 2 and set(summary["stage_s"]) == {
         "sample",
+        "settle",
         "simulate",
         "record",
         "voxelize",
@@ -400,7 +402,10 @@ def test_config_errors_say_expected_and_got():
         tiny(sampler={"colour": 1})
 
 
-def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling_ones():
+@pytest.mark.parametrize("sag_m", [0.0, 0.03])
+def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling_ones(sag_m):
+    """Row 0 is the unit's start: the rest shape, or (sag_m > 0) the hair settled under gravity, every strand
+    3 cm lower; "at rest" is measured from it."""
     from types import SimpleNamespace
 
     from hairbot.data.filters import moved_strands
@@ -409,15 +414,16 @@ def test_nonlocal_change_counts_resting_strands_set_moving_far_away_not_settling
     rest = np.zeros((4, 3, 3), np.float32)
     rest[:, :, 0] = np.linspace(0.0, 0.02, 3)  # four short strands along x, spaced 10 cm in y
     rest[:, :, 1] = np.arange(4)[:, None] * 0.1
-    displacement = np.zeros((2, 4, 3, 3), np.float16)
-    displacement[0, 1] = 0.01  # strand 1 was moved by an earlier sub-motion (1 cm from rest)...
-    displacement[1, 1] = 0.02  # ...and is still settling
-    displacement[1, 2] = 0.005  # strand 2 was at rest and starts moving: a cascade if far from the comb
-    displacement[1, 0] = 0.005  # strand 0 is moved by the comb, which passes right over it
-    sim = SimpleNamespace(valid=np.array([True, True]), displacement=displacement)
-    tips = np.tile([[0.01, 0.0, 0.0]], (4, 1))  # the comb stays over strand 0, its axis along z
+    displacement = np.zeros((3, 4, 3, 3), np.float16)
+    displacement[:, :, :, 2] = -sag_m  # the start (row 0) and where the strands stay unless moved
+    displacement[1, 1] += 0.01  # strand 1 was moved by an earlier sub-motion (1 cm from the start)...
+    displacement[2, 1] += 0.02  # ...and is still settling
+    displacement[2, 2] += 0.005  # strand 2 was at rest and starts moving: a cascade if far from the comb
+    displacement[2, 0] += 0.005  # strand 0 is moved by the comb, which passes right over it
+    sim = SimpleNamespace(valid=np.array([True, True, True]), displacement=displacement)
+    tips = np.tile([[0.01, 0.0, -sag_m]], (4, 1))  # the comb stays over strand 0, its axis along z
     axes = np.tile([[0.0, 0.0, 1.0]], (4, 1))
-    moved, far = moved_strands(config, rest, sim, [0], [1], [tips], [axes], np.array([0.5]))
+    moved, far = moved_strands(config, rest, sim, [1], [2], [tips], [axes], np.array([0.5]))
     assert moved.tolist() == [3]  # strands 0, 1, 2
     assert far.tolist() == [1]  # only strand 2: 20 cm from the comb and at rest before
 
@@ -497,3 +503,120 @@ def test_profile_rollout_times_every_step_of_the_unit_and_the_kernels_where_aske
     assert all(0.0 <= r["moving_fraction"] <= 1.0 and r["ms_per_step"] > 0 for r in profile["timeline"])
     assert {"solve_strands", "integrate"} <= set(profile["kernel_ms_per_step"]["30"])
     assert profile["world_steps_per_s"] > 0
+
+
+# ---------------------------------------------------------------------------------- the settled start
+
+
+def test_scheduled_gravity_starts_from_the_rest_shape_and_settles_nothing(clean, monkeypatch):
+    """cpu-small and paper schedule gravity: no settle runs, the shards say settled_s 0 and their start state
+    is the rest shape itself (the units are those of the code before the settle)."""
+    import hairbot.data.simulate as simulate
+
+    assert not tiny().settles and not preset_config("paper", styles=STYLES, motions=1).settles
+    assert tiny(sim={"gravity_mode": "always"}).settles and preset_config("physical", styles=STYLES, motions=1).settles
+
+    def refused(*args, **kwargs):
+        raise AssertionError("settled hair with scheduled gravity")
+
+    monkeypatch.setattr(simulate, "settle_hair", refused)
+    assert simulate.settled_hair(tiny(), "pixie") is None
+    for path in complete_shards(clean).values():
+        shard = Shard(path)
+        assert shard.attrs["settled_s"] == 0.0
+        assert not shard.read("states/displacement", 0).any() and shard.read("states/stretch")[0] == 0.0
+
+
+def test_an_older_manifest_resumes_where_the_settle_changes_nothing(clean, tmp_path):
+    """A manifest from before `settle_s_gravity` existed: with scheduled gravity the dataset resumes; with
+    gravity "always" its shards were not settled, so mixing in settled ones is refused."""
+    import shutil
+
+    from hairbot.data.store import MANIFEST, write_json
+
+    old = tmp_path / "old"
+    shutil.copytree(clean, old)
+    manifest = read_manifest(old)
+    del manifest["config"]["settle_s_gravity"]
+    write_json(old / MANIFEST, manifest)
+    assert generate_dataset(tiny(), old, progress=False)["units_skipped"] == 2
+    physical = tiny(sim={"gravity_mode": "always"})
+    manifest["config"]["sim"]["gravity_mode"] = "always"
+    write_json(old / MANIFEST, manifest)
+    with pytest.raises(ConfigError, match="settle_s_gravity"):
+        generate_dataset(physical, old, progress=False)
+
+
+PHYSICAL = {  # pixie 30 x 8 with the physical preset's own solver: 2 units of 1 stroke, settled for at most 1 s
+    **TINY,
+    "strands": 30,
+    "vertices": 8,
+    "worlds": 1,
+    "strokes_per_world": 1,
+    "sim": {},
+    "settle_s_gravity": 1.0,
+}
+
+
+def physical(**changes):
+    return preset_config("physical", **{"styles": ("pixie",), "motions": 2, **PHYSICAL, **changes})
+
+
+@pytest.fixture(scope="module")
+def settled_runs(tmp_path_factory):
+    """The physical dataset generated in one run, the same by two workers that each settle afresh (as a new
+    process would), and its first unit from the unsettled procedural shape."""
+    import hairbot.data.simulate as simulate
+
+    root = tmp_path_factory.mktemp("physical")
+    simulate._settled.cache_clear()
+    generate_dataset(physical(), root / "one", progress=False)
+    for worker in (1, 0):
+        simulate._settled.cache_clear()
+        generate_dataset(physical(), root / "split", shard=(worker, 2), progress=False)
+    generate_dataset(physical(motions=1, settle_s_gravity=0.0), root / "unsettled", progress=False)
+    return root
+
+
+def first_submotion_far_moved(root: Path) -> tuple[int, int]:
+    """(strands, far_moved_strands) of the first shard's first stroke's first sub-motion."""
+    shard = Shard(complete_shards(root)["pixie-0000"])
+    first = np.flatnonzero(
+        (shard.read("transitions/stroke") == 0)
+        & (shard.read("transitions/first_segment") == 0)
+        & (shard.read("transitions/last_segment") == 0)
+    )
+    assert len(first) == 1
+    return shard.read("hair/rest").shape[0], int(shard.read("transitions/far_moved_strands")[first[0]])
+
+
+def test_settled_hair_barely_moves_away_from_the_first_stroke(settled_runs):
+    """From the procedural shape most strands sag during the first sub-motion, far from the comb (the
+    `nonlocal_change` filter removes it); from the settled hair few do."""
+    strands, unsettled = first_submotion_far_moved(settled_runs / "unsettled")
+    _, settled = first_submotion_far_moved(settled_runs / "one")
+    assert unsettled > physical().filters.max_far_moved_fraction * strands, unsettled
+    assert settled <= 0.05 * strands, settled
+
+
+def test_the_settled_start_is_recorded_and_the_rest_shape_kept(settled_runs):
+    shard = Shard(complete_shards(settled_runs / "one")["pixie-0000"])
+    hair = shard.read("hair/rest")
+    assert 0.0 < shard.attrs["settled_s"] <= 1.0 + 1e-9
+    np.testing.assert_array_equal(hair, simulate_hairstyle("pixie", physical()))  # the solver's rest shape
+    start = hair + shard.read("states/displacement", 0).astype(np.float32)
+    sag = np.linalg.norm(start - hair, axis=-1).max(axis=1)  # [S] m
+    assert (sag > 0.002).mean() > 0.5  # most strands hang lower than their procedural shape
+    assert read_manifest(settled_runs / "one")["config"]["settle_s_gravity"] == 1.0
+
+
+def test_split_runs_that_settle_afresh_give_the_single_run_byte_for_byte(settled_runs):
+    """Each worker (or a resumed run) settles its styles again: the same bits on the CPU."""
+    same_shards(settled_runs / "one", settled_runs / "split")
+
+
+def simulate_hairstyle(style: str, config) -> np.ndarray:
+    from hairbot.hair.styles import make_hairstyle
+
+    hair = make_hairstyle(style, num_strands=config.strands, num_vertices=config.vertices, seed=config.seed)
+    return hair.positions.astype(np.float32)
