@@ -20,6 +20,7 @@ import numpy as np
 import warp as wp
 
 from hairbot.data.generate import GenerateConfig, sample_unit, work_units
+from hairbot.data.simulate import settled_hair
 from hairbot.data.store import read_manifest
 from hairbot.errors import SimulationDiverged
 from hairbot.head import default_head
@@ -56,6 +57,9 @@ def main() -> None:
     head = default_head()
     pinned = config.sim.pinned_vertices
     solver = HairSolver(rest[None], config.sim, twist_gap=hair.twist_gap, device=args.device)
+    settled = settled_hair(config, hair.style, args.device)  # gravity "always": the units start settled
+    if settled is not None:
+        solver.set_state(settled.state_for(1))
     solver.set_tool(plan.tool_tip[w : w + 1, 0], plan.tool_axis[w : w + 1, 0], active=False, teleport=True)
     print(
         f"{args.unit} world {w} on {args.device}: {last} steps, states {sorted(recorded.values())} at steps "

@@ -46,7 +46,7 @@ from hairbot.errors import HairbotError, SafetyViolation, UnreachablePose, requi
 from hairbot.planning.cases import CASES, MessCase, mess_case
 from hairbot.planning.planner import Planner, PlannerConfig, PlanningError, PlanResult
 from hairbot.planning.rule_based import RuleBasedConfig, RuleBasedPlanner
-from hairbot.planning.settle import SETTLE_S, settle_strands
+from hairbot.planning.settle import SETTLE_DAMPING, SETTLE_S, settle_strands
 from hairbot.sim.config import GravityMode, SimConfig
 from hairbot.state.grid import GridConfig, HairState
 from hairbot.state.points import VOXEL_POINTS
@@ -367,6 +367,7 @@ class Episode:
                 twist_gap=self.hair.twist_gap,
                 device=cfg.device,
                 max_s=cfg.settle_s_gravity,
+                damping=SETTLE_DAMPING,  # the damped settle: the physical preset's hair keeps ringing undamped
             )
             self.scene.set_hair_positions(self.goal_strands)
         self.goal = self.truth(self.goal_strands)
