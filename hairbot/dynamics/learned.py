@@ -4,6 +4,9 @@ volumetric ones: motion map on the model's device (`motion_map_from_poses`) -> C
 V-UNet -> thresholded occupancy; PC-GNN: points of the state -> graph rollout -> voxelized points) ->
 `HairState` on the model's grid.
 
+On the CPU the network's weights are held in the channels-last 3D layout (oneDNN's fast path for the few
+channels of these volumes: the decoder about twice as fast); the values are the same.
+
 Memory: the dense motion map is [B, X, Y, Z, K, 2] float32, 64 MiB per motion on the paper's grid with K = 16;
 `max_batch` bounds how many motions run at once (the planner's batches are split into chunks of it).
 """
@@ -33,6 +36,8 @@ class LearnedDynamics(DynamicsModel):
             raise ConfigError(
                 f"LearnedDynamics: expected threshold in (0, 1) and max_batch >= 1, got {threshold}, {max_batch}"
             )
+        if next(model.parameters()).device.type == "cpu":
+            model = model.to(memory_format=torch.channels_last_3d)
         self.model = model
         self.threshold = float(threshold)
         """Occupancy probability above which a voxel is predicted occupied."""

@@ -24,11 +24,12 @@ from hairbot.state.motion import motion_map_from_poses
 
 
 def motion_inputs(motion_map: torch.Tensor) -> torch.Tensor:
-    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j])."""
+    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j]); a view of a
+    contiguous map in the channels-last layout (no copy)."""
     if motion_map.dim() != 6 or motion_map.shape[-1] != 2:
         raise ConfigError(f"motion map: expected [B, X, Y, Z, K, 2], got {tuple(motion_map.shape)}")
     b, x, y, z, k, _ = motion_map.shape
-    return motion_map.float().permute(0, 4, 5, 1, 2, 3).reshape(b, 2 * k, x, y, z)
+    return motion_map.float().reshape(b, x, y, z, 2 * k).permute(0, 4, 1, 2, 3)
 
 
 class DynamicsNetwork(nn.Module, abc.ABC):
