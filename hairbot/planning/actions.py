@@ -21,13 +21,11 @@ together); `prefilter` is the cheap check (the comb path stays over `allowed_reg
 rule, without cutting); `check` is the robot layer's (`plan_stroke` from an arm configuration: IK, timing,
 every safety rule; cached by parameters and start configuration).
 
-The face margin is the robot layer's face keep-out rule (`hairbot.robot.safety.check_face_keepout`: every
+The face margin is the robot layer's face_keepout rule (`hairbot.robot.safety.check_face_keepout`: every
 point of the arm, tool and camera at least `SafetyConfig.face_margin_m` from the face, wherever its nearest
-head point is). `plan_stroke`'s own face_keepout still measures only points whose nearest head point is on the
-face (see `hairbot.robot.safety`: the shipped example stroke fails the full rule), so `check` runs the full
-rule (`hairbot.robot.safety.face_keepout`) on every trajectory `plan_stroke` accepts and rejects one that fails
-it as "face_margin". `ActionConfig.face_margin_m` reaches the robot layer: the space's `PlanConfig` asks the
-larger of it and the given `PlanConfig`'s own margin.
+head point is), which `plan_stroke` runs with the rest; a stroke it rejects counts as "face_margin" in
+`CheckStats.rejections`. `ActionConfig.face_margin_m` reaches it: the space's `PlanConfig` asks the larger of
+it and the given `PlanConfig`'s own margin.
 """
 
 from __future__ import annotations
@@ -159,7 +157,6 @@ class ActionSpace:
         self.config = (config or ActionConfig()).validate()
         self.head = head or default_head()
         self.plan_config = _with_face_margin(plan_config, self.config.face_margin_m)
-        self._safety = self.plan_config.safety if self.plan_config is not None else None  # None: the defaults
         self.names = PARAMETERS
         b = self.config.bounds
         self.lower = torch.tensor(b[0], dtype=torch.float64)  # [D]
@@ -240,8 +237,7 @@ class ActionSpace:
     def check(self, params: torch.Tensor | np.ndarray, q_start: np.ndarray | None = None) -> CheckedTrajectory | None:
         """The robot layer's verdict on one action [D] from q_start [6] rad (None: the home keyframe): its
         `CheckedTrajectory`, or None when IK, timing, a safety rule or the duration limit rejects it. Cached."""
-        from hairbot.robot import default_robot, plan_stroke
-        from hairbot.robot.safety import face_keepout
+        from hairbot.robot import plan_stroke
         from hairbot.robot.timing import TimingError
 
         p = _as_numpy(params).reshape(-1)
@@ -259,8 +255,6 @@ class ActionSpace:
             rows = checked.segment("stroke")
             duration = float(checked.t[rows][-1] - checked.t[rows][0])
             result: CheckedTrajectory | str = checked if duration <= self.config.max_duration_s else "too_slow"
-            if result is checked and not face_keepout(default_robot(), checked.q, self._safety, self.head).passed:
-                result = "face_margin"
         except UnreachablePose:
             result = "unreachable"
         except TimingError:

@@ -22,16 +22,10 @@ Rules (defaults in `SafetyConfig`, all distances in the head frame):
   table.
 - eye_keepout: no point of the arm, tool or camera (tip included) within `hairbot.head.EYE_RADIUS +
   eye_margin_m` of an eye centre.
-- face_keepout: no such point within `face_margin_m` (0.02 m) of the face. The rule, `check_face_keepout`,
-  measures every point to the face wherever its nearest head point is (a comb over the scalp at the hairline
-  is measured to the forehead and the temples, not to the scalp under it): the face is the head mesh's
-  triangles with a corner labelled FACE or EYE by `hairbot.head.head_regions` (`FaceSurface`), the distance
-  exact (point-triangle). `check_trajectory` still runs the older form (`_face_check`: only points whose
-  nearest head point is on the face), because the shipped example stroke (scenes/strokes/example_stroke.json)
-  fails the full rule (its first pose, at the front hairline, puts the tip sphere 16 mm and the comb's first
-  sample 11.5 mm from the forehead); `hairbot.planning.ActionSpace.check` runs the full
-  rule (`face_keepout`) on every stroke it accepts. Issue 25: switch `check_trajectory` to
-  `check_face_keepout` once the example stroke keeps the margin.
+- face_keepout: no such point within `face_margin_m` (0.02 m) of the face, wherever its nearest head point is
+  (a comb over the scalp at the hairline is measured to the forehead and the temples, not to the scalp under
+  it): the face is the head mesh's triangles with a corner labelled FACE or EYE by `hairbot.head.head_regions`
+  (`FaceSurface`), the distance exact (point-triangle, `check_face_keepout`).
 - tool_tip_in_head: the tip centre no deeper than `tip_penetration_allowance_m` inside the head.
 - tool_shaft_clearance: the comb shaft, from `shaft_check_from_tip_m` above the tip to the adapter, outside the
   head (signed distance >= the shaft radius).
@@ -64,7 +58,6 @@ from hairbot.head import (
     HeadRegion,
     _point_triangle_distance,
     default_head,
-    head_regions,
 )
 from hairbot.robot import uf850_constants as uf850
 from hairbot.robot.geometry import (  # noqa: F401  (arm_geometry, head_distance: re-exported)
@@ -316,7 +309,7 @@ def check_trajectory(
     )
 
     dist = head_distance(head, all_pts) - all_r  # [T, P+1] surface clearance
-    checks.append(_face_check(head, all_pts, dist, all_r, all_names, config))
+    checks.append(check_face_keepout(all_pts, all_r, config, head, all_names, dist))
 
     tip_sdf = dist[:, -1] + TOOL_RADIUS_M
     k = int(np.argmin(tip_sdf))
@@ -602,42 +595,6 @@ def face_keepout(
     geo = arm_geometry(robot, np.asarray(q, dtype=np.float64), (config.point_spacing_m, config.tool_point_spacing_m))
     points, radius, names = _with_tip(geo)
     return check_face_keepout(points, radius, config, head, names)
-
-
-def _face_check(
-    head: HeadModel, pts: np.ndarray, dist: np.ndarray, radius: np.ndarray, names: list[str], config: SafetyConfig
-) -> CheckResult:
-    """check_trajectory's face_keepout until the shipped example stroke passes the full rule (issue 25): the
-    smallest clearance to the face among points whose nearest head surface point is on the face (or an eye).
-    Only points within a band of face_margin + 1 cm of the head, in front of the ears and below the highest
-    hairline (the face's bounding region, enlarged by the band), are projected onto the surface; if none is on
-    the face the value reported is the band, a lower bound. A point over the scalp at the hairline passes
-    however close it comes to the forehead: `check_face_keepout` measures it."""
-    band = config.face_margin_m + 0.01
-    y, z = pts[..., 1], pts[..., 2]
-    candidates = (dist < band) & (y > 0.02 - band) & (z < FACE_TOP_Z + band) & (z > FACE_BOTTOM_Z - band)
-    worst, where, who = band, None, ""
-    if candidates.any():
-        k_idx, p_idx = np.nonzero(candidates)
-        p = pts[k_idx, p_idx]
-        sdf = dist[k_idx, p_idx] + radius[p_idx]
-        surface = p - sdf[:, None] * head.sdf_gradient(p)
-        region = head_regions(surface)
-        face = (region == HeadRegion.FACE) | (region == HeadRegion.EYE)
-        if face.any():
-            i = int(np.argmin(np.where(face, dist[k_idx, p_idx], np.inf)))
-            worst, where, who = float(dist[k_idx[i], p_idx[i]]), int(k_idx[i]), names[p_idx[i]]
-    if where is None:
-        return make_check(
-            "face_keepout",
-            worst,
-            config.face_margin_m,
-            "m",
-            "min",
-            None,
-            f"no point within {band * 100:.0f} cm of the face (lower bound)",
-        )
-    return make_check("face_keepout", worst, config.face_margin_m, "m", "min", where, f"{who} to the face surface")
 
 
 FACE_TOP_Z = 0.065

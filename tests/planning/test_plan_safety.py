@@ -17,7 +17,7 @@ and the head mesh:
                     labelled FACE or EYE (the safety rule's own words, "within face_margin_m of the face"; the
                     older code measured only points whose nearest surface point is on the face, which let 22
                     of 131 accepted draws over the scalp come within 2.4-18 mm of the forehead and the temples:
-                    the action space's check now runs the robot layer's full rule,
+                    the robot layer's rule now measures every point to the face,
                     `hairbot.robot.safety.check_face_keepout`, issue 25)
     tip_outside     the tip centre is not inside the head (signed distance >= 0)
     workspace       the tip inside the safety layer's box

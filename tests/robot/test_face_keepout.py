@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hairbot.errors import ConfigError
+from hairbot.errors import ConfigError, SafetyViolation
 from hairbot.head import HeadRegion, _point_triangle_distance, default_head, hairline_z, head_regions
 from hairbot.robot import default_robot, plan_stroke
 from hairbot.robot.safety import FaceSurface, SafetyConfig, check_face_keepout, face_keepout
@@ -110,7 +110,7 @@ def test_the_face_margin_is_a_safety_config_parameter(head):
 
 def test_a_stroke_along_the_hairline_fails_only_the_face_rule():
     """A comb over the scalp 1 cm above the forehead's hairline: every point's nearest head point is scalp, the
-    comb's spheres come within a few millimetres of the forehead; every other rule passes."""
+    comb's spheres come within a few millimetres of the forehead; `plan_stroke` rejects it for that alone."""
     head = default_head()
     s = np.array([front_surface(head, x, 0.076) for x in np.linspace(-0.035, -0.005, 6)])
     assert (head_regions(s) == HeadRegion.SCALP).all()
@@ -118,8 +118,12 @@ def test_a_stroke_along_the_hairline_fails_only_the_face_rule():
     axes = normal + 0.5 * np.array([0.0, 0.0, 1.0])
     stroke = Stroke.from_tips(s + 0.0045 * normal, axes / np.linalg.norm(axes, axis=1, keepdims=True), 0.05)
     checked = plan_stroke(stroke, raise_on_violation=False)
-    assert [c.rule for c in checked.report.failures if c.rule != "face_keepout"] == []
-    rule = face_keepout(default_robot(), checked.q, head=head)
-    assert not rule.passed and rule.value < 0.01 and rule.sample is not None
+    assert [c.rule for c in checked.report.failures] == ["face_keepout"]
+    rule = checked.report.get("face_keepout")
+    assert rule.value < 0.01 and rule.sample is not None
+    assert face_keepout(default_robot(), checked.q, head=head) == rule
     tip = checked.tool_tip_head[rule.sample]
     assert head_regions(tip - head.sdf(tip) * head.sdf_gradient(tip)) == HeadRegion.SCALP
+    with pytest.raises(SafetyViolation) as info:
+        plan_stroke(stroke)
+    assert info.value.rule == "face_keepout" and info.value.sample == rule.sample
