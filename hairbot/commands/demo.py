@@ -69,6 +69,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="with --dynamics learned: a shipped model name (cpu-small) or a weights / hairbot train run folder",
     )
     p.add_argument(
+        "--preset",
+        default="cpu-small",
+        help="the hair's simulator preset (the scene and the simulator model): cpu-small (the default) | "
+        "physical (Cosserat strands with SI materials, docs/physical.md) | paper",
+    )
+    p.add_argument(
         "--gravity",
         default=None,
         help="the hair's gravity: always (the paper's; the hairstyle is settled under it first and the settled "
@@ -98,6 +104,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--dynamics {args.dynamics!r}: expected one of {', '.join(DYNAMICS)}")
     if args.gravity not in (None, *GRAVITY):
         raise ConfigError(f"--gravity {args.gravity!r}: expected one of {', '.join(GRAVITY)}")
+    from hairbot.sim.config import PRESETS
+
+    if args.preset not in PRESETS:
+        raise ConfigError(f"--preset {args.preset!r}: expected one of {', '.join(PRESETS)}")
     check_count(args.steps, "--steps", 1)
     check_count(args.strands, "--strands", 1)
     check_count(args.vertices, "--vertices", 2)
@@ -123,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         views=args.views,
         dynamics=args.dynamics,
         model=args.model,
+        preset=args.preset,
         steps=args.steps,
         strands=args.strands,
         vertices=args.vertices,

@@ -68,6 +68,8 @@ class ClosedLoopDemoConfig:
     """simulator | identity | learned (MPPI's model)."""
     model: str = "cpu-small"
     """With dynamics "learned": the weights (`EpisodeConfig.model`)."""
+    preset: str = EpisodeConfig.preset
+    """Simulator preset of the scene's hair and of the simulator dynamics (`EpisodeConfig.preset`)."""
     gravity: str = EpisodeConfig.gravity_mode
     """The hair's gravity: "always" (the paper's, the hairstyle settled under it first) | "off"
     (`EpisodeConfig.gravity_mode`)."""
@@ -100,6 +102,7 @@ class ClosedLoopDemoConfig:
             perception_views=self.views,
             dynamics=self.dynamics,
             model=self.model,
+            preset=self.preset,
             gravity_mode=self.gravity,
             max_steps=self.steps,
             planner=PlannerConfig(mppi=self.mppi, actions=self.actions),

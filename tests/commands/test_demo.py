@@ -36,6 +36,7 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
     assert all(p["checks_passed"] for p in doc["plans"])
     assert doc["settings"]["mppi"]["num_samples"] == 3 and doc["settings"]["dynamics"] == "identity"
     assert doc["settings"]["gravity_mode"] == "always" and doc["settings"]["settle_s_gravity"] > 0
+    assert doc["settings"]["preset"] == "cpu-small"
     assert printed["relative_error"] == errors and printed["success"] == doc["success"]
     assert (out / "episode.png").stat().st_size > 1000 and (out / "error.png").stat().st_size > 1000
     with np.load(out / "strands.npz") as saved:  # what `hairbot view` plays back
@@ -51,6 +52,7 @@ def test_hairbot_demo_writes_the_episode_its_pictures_and_a_summary(tmp_path):
         (("--dynamics", "neural"), "--dynamics 'neural'"),
         (("--dynamics", "learned", "--model", "no/such/run"), "no/such/run: no such folder"),
         (("--gravity", "sideways"), "--gravity 'sideways': expected one of always, off"),
+        (("--preset", "stiff"), "--preset 'stiff': expected one of paper, cpu-small, physical"),
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path, args, expected):
@@ -63,3 +65,14 @@ def test_out_naming_a_file_is_a_one_line_error(tmp_path):
     (tmp_path / "a_file").write_text("not a folder")
     done = hairbot("demo", "--out", str(tmp_path / "a_file"))
     one_line_error(done.returncode, done.stderr, "hairbot demo", "exists and is not a folder")
+
+
+def test_hairbot_demo_runs_the_physical_preset(tmp_path):
+    """Cosserat hair through the whole loop: settled (damped), messed, planned for and combed."""
+    out = tmp_path / "demo"
+    tiny = ("--case", "easy", "--strands", "20", "--vertices", "8", "--samples", "2", "--steps", "1")
+    done = hairbot("demo", *tiny, "--dynamics", "identity", "--preset", "physical", "--out", str(out))
+    assert done.returncode == 0, done.stderr[-2000:]
+    doc = json.loads((out / "episode.json").read_text())
+    assert doc["settings"]["preset"] == "physical" and len(doc["relative_error"]) == 2
+    assert all(np.isfinite(doc["relative_error"]))
