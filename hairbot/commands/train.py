@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out)
 
     from hairbot.dynamics.training.config import load_config
-    from hairbot.dynamics.training.distributed import resolve_device, teardown_distributed
+    from hairbot.dynamics.training.distributed import barrier_all, resolve_device, teardown_distributed
     from hairbot.dynamics.training.loop import check_run_dir, train
     from hairbot.dynamics.training.phases import make_phase
 
@@ -90,7 +91,6 @@ def run(args: argparse.Namespace) -> int:
     resolve_device(config.device)
     check_run_dir(out, config, args.resume, task=args.phase)
     phase = make_phase(args.phase, data, config)
-    finished = False
     try:
         summary = train(
             phase.make_task,
@@ -101,16 +101,24 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=not args.no_progress,
         )
-        finished = True
-    finally:
-        teardown_distributed(synchronize=finished)
-    if summary["world_size"] == 1 or _rank() == 0:
+    except BaseException:
+        teardown_distributed(synchronize=False)
+        raise
+    if summary["world_size"] == 1:
+        teardown_distributed()
         print(json.dumps(summary, indent=2))
         sys.stdout.flush()
-    return 0
+        return 0
+    # A torchrun worker whose run is saved: every rank meets, rank 0 prints, and the process ends without the
+    # C++ teardown of the process group, which can abort a rank at exit (gloo, seen on a loaded 2-core CPU
+    # about once in 50 runs) after the work is done.
+    barrier_all()
+    if _rank() == 0:
+        print(json.dumps(summary, indent=2))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _rank() -> int:
-    import os
-
     return int(os.environ.get("RANK", "0"))

@@ -122,6 +122,12 @@ def gather_state(tensors: dict[str, torch.Tensor], scalars: dict, ctx: Distribut
     return out
 
 
+def barrier_all() -> None:
+    """Wait for every rank of the joined process group (none joined: return at once)."""
+    if dist.is_available() and dist.is_initialized():
+        dist.barrier()
+
+
 def barrier(ctx: Distributed) -> None:
     if ctx.active:
         dist.barrier()
