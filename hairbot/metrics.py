@@ -23,7 +23,9 @@ runs in float64 on the CPU), chunked so that no block exceeds `chunk_bytes`. The
 `cd_point_batched` and `cd_strand_batched` (B predicted states against one goal, -> [B]).
 CD_strand prunes exactly: a source segment is measured against the few target segments nearest by a
 bounding-sphere lower bound, and against all of them only where that bound cannot prove the minimum is among
-them (`segment_distances`).
+them (`segment_distances`). Those point-to-segment distances run in a Warp kernel
+(`hairbot.state.segment_distance_kernels`) on the CPU and on the CUDA devices Warp runs on, in batched torch
+ops elsewhere (`Backend`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import torch
@@ -51,6 +54,11 @@ _BOUND_SLACK_M = 1e-6
 """Subtracted from the pruning lower bound, so float rounding cannot make it exceed a true distance."""
 _FAR_M2 = 1.0e6
 """Squared distance given to padding edges (1 km away), so they never win a minimum."""
+Backend = Literal["auto", "warp", "torch"]
+"""What evaluates CD_strand's point-to-segment distances: "warp" the kernels of
+`hairbot.state.segment_distance_kernels` (the CPU and CUDA devices Warp runs on), "torch" batched torch ops
+(any device; the reference), "auto" Warp where it runs, else torch."""
+_BACKENDS = ("auto", "warp", "torch")
 
 
 class MetricError(HairbotError, ValueError):
@@ -274,8 +282,25 @@ def _mean_edge_distance(
     return (dist * weight).sum(-1) / weight.sum(-1)
 
 
+def _use_kernels(backend: Backend, device: torch.device) -> bool:
+    """Whether `segment_distances` evaluates D with the Warp kernel on `device` (see `Backend`)."""
+    if backend not in _BACKENDS:
+        raise MetricError(f"segment_distances backend: expected one of {_BACKENDS}, received {backend!r}")
+    if backend == "torch":
+        return False
+    from hairbot.state.segment_distance_kernels import runs_on
+
+    if backend == "warp" and not runs_on(device):
+        raise MetricError(f"segment_distances backend 'warp': Warp does not run on {device}; use 'auto' or 'torch'")
+    return runs_on(device)
+
+
 def segment_distances(
-    source: Segments, target: Segments, chunk_bytes: int = CHUNK_BYTES, candidates: int = CANDIDATES
+    source: Segments,
+    target: Segments,
+    chunk_bytes: int = CHUNK_BYTES,
+    candidates: int = CANDIDATES,
+    backend: Backend = "auto",
 ) -> torch.Tensor:
     """min over target segments G of D(A, G), for every source segment A (exact).
 
@@ -283,6 +308,7 @@ def segment_distances(
     segment with no vertex, inf when the target has none). For each source segment only the `candidates`
     targets with the smallest lower bound max(0, |c_A - c_G| - r_A - r_G) (bounding spheres) are measured;
     where the best of them exceeds the smallest bound left out, the row is measured against every target.
+    `backend` picks what evaluates D (`Backend`); `chunk_bytes` bounds the torch path's blocks.
     """
     dtype = _common_dtype(source.vertices, target.vertices)
     x, x_valid = source.vertices.to(dtype), source.valid
@@ -303,6 +329,11 @@ def segment_distances(
     nearest_bounds, cand = torch.topk(bound, min(k + 1, mt), dim=-1, largest=False)
     left_out = nearest_bounds[..., k] if k < mt else torch.full_like(nearest_bounds[..., 0], math.inf)
     cand, cand_bound = cand[..., :k], nearest_bounds[..., :k]  # [B, Ms, k]
+    if _use_kernels(backend, x.device):
+        from hairbot.state.segment_distance_kernels import segment_min_distances
+
+        target = (edges.start, edges.vector, edges.length2, edges.far)
+        return segment_min_distances(x, x_valid, *target, bound, cand, cand_bound, left_out)
     fields = [t.expand(batch, *t.shape[1:]) for t in (edges.start, edges.vector, edges.length2, edges.far)]
     xb, vb = x.expand(batch, -1, -1, -1), x_valid.expand(batch, -1, -1)
     b_index = torch.arange(batch, device=x.device)[:, None, None]
@@ -332,19 +363,24 @@ def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 def cd_strand_batched(
-    pred: Segments, gt: Segments, chunk_bytes: int = CHUNK_BYTES, candidates: int = CANDIDATES
+    pred: Segments,
+    gt: Segments,
+    chunk_bytes: int = CHUNK_BYTES,
+    candidates: int = CANDIDATES,
+    backend: Backend = "auto",
 ) -> torch.Tensor:
     """CD_strand of a batch of predicted segment sets against one (or a batch of) ground truth: the planner's
     cost. pred [B, M, L, 3], gt [M', L', 3] or [B, M', L', 3] -> [B] m, on the device of pred.
-    `candidates`: see `segment_distances` (the answer does not depend on it, only the time)."""
+    `candidates`, `backend`: see `segment_distances` (the answer does not depend on them beyond float
+    rounding, only the time)."""
     pred = _segments(pred, "cd_strand_batched pred")
     gt = _segments(gt, "cd_strand_batched gt", pred.vertices.device)
     if pred.vertices.dim() != 4:
         raise MetricError(f"cd_strand_batched: expected pred [B, M, L, 3], received {tuple(pred.vertices.shape)}")
     if gt.vertices.dim() == 3:
         gt = Segments(vertices=gt.vertices[None], valid=gt.valid[None])
-    d_pg = segment_distances(pred, gt, chunk_bytes, candidates)  # [B, M]
-    d_gp = segment_distances(gt, pred, chunk_bytes, candidates)  # [B, M']
+    d_pg = segment_distances(pred, gt, chunk_bytes, candidates, backend)  # [B, M]
+    d_gp = segment_distances(gt, pred, chunk_bytes, candidates, backend)  # [B, M']
     return 0.5 * (_masked_mean(d_pg, pred.valid.any(-1)) + _masked_mean(d_gp, gt.valid.any(-1).expand_as(d_gp)))
 
 
