@@ -55,7 +55,7 @@ _BOUND_SLACK_M = 1e-6
 _FAR_M2 = 1.0e6
 """Squared distance given to padding edges (1 km away), so they never win a minimum."""
 Backend = Literal["auto", "warp", "torch"]
-"""What evaluates CD_strand's point-to-segment distances: "warp" the kernels of
+"""What evaluates CD_strand's point-to-segment distances: "warp" the kernel of
 `hairbot.state.segment_distance_kernels` (the CPU and CUDA devices Warp runs on), "torch" batched torch ops
 (any device; the reference), "auto" Warp where it runs, else torch."""
 _BACKENDS = ("auto", "warp", "torch")
