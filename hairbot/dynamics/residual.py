@@ -32,13 +32,16 @@ def _aligned(v: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
 
 def residual_output(x: torch.Tensor, base: StateOutput, edit: StateOutput) -> StateOutput:
     """The residual prediction (module docstring) for the network input x [B, 4, X, Y, Z] of the current states,
-    the reconstruction `base` and the edited decoding `edit` (both [B, X, Y, Z] logits, [B, X, Y, Z, 3] unit)."""
+    the reconstruction `base` and the edited decoding `edit` (both [B, X, Y, Z] logits, [B, X, Y, Z, 3] unit).
+    The orientation change is computed on the occupied voxels alone (elsewhere the edit's orientation stands)."""
     occupied, orientation = targets_from_inputs(x)
     p = occupied.float() + torch.sigmoid(edit.occupancy_logits) - torch.sigmoid(base.occupancy_logits)
     p = p.clamp(PROBABILITY_EPS, 1.0 - PROBABILITY_EPS)
     logits = torch.log(p) - torch.log1p(-p)
-    change = _aligned(edit.orientation, base.orientation) - base.orientation
-    moved = _aligned(orientation, base.orientation) + change
+    where = occupied.nonzero(as_tuple=True)
+    reference = base.orientation[where]  # [P, 3], P occupied voxels
+    change = _aligned(edit.orientation[where], reference) - reference
+    moved = _aligned(orientation[where], reference) + change
     moved = moved / moved.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-    ori = torch.where(occupied[..., None], canonical_sign(moved), edit.orientation)
+    ori = edit.orientation.index_put(where, canonical_sign(moved).to(edit.orientation.dtype))
     return StateOutput(occupancy_logits=logits, orientation=ori)
