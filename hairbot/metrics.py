@@ -57,7 +57,8 @@ _FAR_M2 = 1.0e6
 Backend = Literal["auto", "warp", "torch"]
 """What evaluates CD_strand's point-to-segment distances: "warp" the kernel of
 `hairbot.state.segment_distance_kernels` (the CPU and CUDA devices Warp runs on), "torch" batched torch ops
-(any device; the reference), "auto" Warp where it runs, else torch."""
+(any device; the reference), "auto" Warp on the CPU, torch elsewhere (the CUDA kernel has not been through
+its GPU test yet, and torch on an H100 takes 17 ms for 48 states)."""
 _BACKENDS = ("auto", "warp", "torch")
 
 
@@ -292,7 +293,7 @@ def _use_kernels(backend: Backend, device: torch.device) -> bool:
 
     if backend == "warp" and not runs_on(device):
         raise MetricError(f"segment_distances backend 'warp': Warp does not run on {device}; use 'auto' or 'torch'")
-    return runs_on(device)
+    return (backend == "warp" or device.type == "cpu") and runs_on(device)
 
 
 def segment_distances(
