@@ -4,8 +4,9 @@ volumetric ones: motion map on the model's device (`motion_map_from_poses`) -> C
 V-UNet -> thresholded occupancy; PC-GNN: points of the state -> graph rollout -> voxelized points) ->
 `HairState` on the model's grid.
 
-On the CPU the network's weights are held in the channels-last 3D layout (oneDNN's fast path for the few
-channels of these volumes: the decoder about twice as fast); the values are the same.
+On the CPU a prediction runs with the network's weights in the channels-last 3D layout (oneDNN's fast path
+for the few channels of these volumes: the decoder about twice as fast); they go back to the default layout
+afterwards, since oneDNN's CPU backward of channels-last 3D convolutions crashes (training stays as it was).
 
 Memory: the dense motion map is [B, X, Y, Z, K, 2] float32, 64 MiB per motion on the paper's grid with K = 16;
 `max_batch` bounds how many motions run at once (the planner's batches are split into chunks of it).
@@ -36,8 +37,6 @@ class LearnedDynamics(DynamicsModel):
             raise ConfigError(
                 f"LearnedDynamics: expected threshold in (0, 1) and max_batch >= 1, got {threshold}, {max_batch}"
             )
-        if next(model.parameters()).device.type == "cpu":
-            model = model.to(memory_format=torch.channels_last_3d)
         self.model = model
         self.threshold = float(threshold)
         """Occupancy probability above which a voxel is predicted occupied."""
@@ -77,6 +76,9 @@ class LearnedDynamics(DynamicsModel):
     def _predict(self, states: HairState, motions: Motions, strands: np.ndarray | None) -> HairState:
         was_training = self.model.training
         self.model.eval()
+        fast = self.device.type == "cpu"
+        if fast:
+            self.model.to(memory_format=torch.channels_last_3d)
         try:
             with torch.no_grad():
                 chunks = []
@@ -86,6 +88,8 @@ class LearnedDynamics(DynamicsModel):
                         self.model.predict_next(states[part], motions.tips[part], motions.axes[part], self.threshold)
                     )
         finally:
+            if fast:
+                self.model.to(memory_format=torch.contiguous_format)
             self.model.train(was_training)
         if len(chunks) == 1:
             return chunks[0]

@@ -24,12 +24,14 @@ from hairbot.state.motion import motion_map_from_poses
 
 
 def motion_inputs(motion_map: torch.Tensor) -> torch.Tensor:
-    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j]); a view of a
-    contiguous map in the channels-last layout (no copy)."""
+    """[B, X, Y, Z, K, 2] -> [B, 2K, X, Y, Z] float32 (channel 2k + j = map[..., k, j]). Under no_grad a
+    view of a contiguous map in the channels-last layout (no copy); with autograd on, contiguous (oneDNN's
+    CPU backward of a 3D convolution crashes on the channels-last view)."""
     if motion_map.dim() != 6 or motion_map.shape[-1] != 2:
         raise ConfigError(f"motion map: expected [B, X, Y, Z, K, 2], got {tuple(motion_map.shape)}")
     b, x, y, z, k, _ = motion_map.shape
-    return motion_map.float().reshape(b, x, y, z, 2 * k).permute(0, 4, 1, 2, 3)
+    m = motion_map.float().reshape(b, x, y, z, 2 * k).permute(0, 4, 1, 2, 3)
+    return m.contiguous() if torch.is_grad_enabled() else m
 
 
 class DynamicsNetwork(nn.Module, abc.ABC):

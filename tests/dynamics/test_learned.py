@@ -36,3 +36,18 @@ def test_chunked_batches_match_and_the_mode_is_restored():
     b = chunked.predict(states, motions)
     assert torch.equal(a.occupancy, b.occupancy)
     torch.testing.assert_close(a.orientation, b.orientation)  # batch size changes the float sums' order
+
+
+def test_a_predicting_model_trains_on_afterwards():
+    """Predictions on the CPU run with channels-last weights; the weights come back to the default layout, so
+    a training step after them (fine-tuning a loaded model) runs its backward as before."""
+    torch.manual_seed(0)
+    model = LearnedDynamics.from_config("tiny")
+    states, (tips, axes) = tiny_states(2), tiny_poses(2)
+    model.predict(states, (tips, axes))
+    assert all(p.is_contiguous() for p in model.model.parameters())
+    editor = model.model.train()
+    _, losses = editor(states, motion_map_from_poses(tips, axes, TINY.grid, TINY.motion), states)
+    losses["total"].backward()
+    trained = [p for p in editor.parameters() if p.requires_grad]
+    assert trained and all(p.grad is not None and torch.isfinite(p.grad).all() for p in trained)
