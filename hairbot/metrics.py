@@ -330,30 +330,39 @@ def segment_distances(
     nearest_bounds, cand = torch.topk(bound, min(k + 1, mt), dim=-1, largest=False)
     left_out = nearest_bounds[..., k] if k < mt else torch.full_like(nearest_bounds[..., 0], math.inf)
     cand, cand_bound = cand[..., :k], nearest_bounds[..., :k]  # [B, Ms, k]
-    if _use_kernels(backend, x.device):
-        from hairbot.state.segment_distance_kernels import segment_min_distances
-
-        target = (edges.start, edges.vector, edges.length2, edges.far)
-        return segment_min_distances(x, x_valid, *target, bound, cand, cand_bound, left_out)
     fields = [t.expand(batch, *t.shape[1:]) for t in (edges.start, edges.vector, edges.length2, edges.far)]
     xb, vb = x.expand(batch, -1, -1, -1), x_valid.expand(batch, -1, -1)
-    b_index = torch.arange(batch, device=x.device)[:, None, None]
-    rows = max(1, chunk_bytes // (batch * k * ls * ne * x.element_size() * 12))
-    best = []
-    for lo in range(0, ms, rows):
-        c = cand[:, lo : lo + rows]
-        d = _mean_edge_distance(xb[:, lo : lo + rows], vb[:, lo : lo + rows], *(f[b_index, c] for f in fields))
-        d = torch.where(torch.isinf(cand_bound[:, lo : lo + rows]), math.inf, d)  # candidates with no vertex
-        best.append(d.amin(-1))
-    best = torch.cat(best, 1)  # [B, Ms]
+    kernels = _use_kernels(backend, x.device)
+    if kernels:
+        from hairbot.state.segment_distance_kernels import min_distances
+
+        target = (edges.start, edges.vector, edges.length2, edges.far)  # unexpanded: the kernel broadcasts
+        rows = torch.arange(batch * ms, device=x.device)
+        upper = torch.full((batch * ms,), math.inf, dtype=x.dtype, device=x.device)
+        flat = (cand.reshape(-1, k), cand_bound.reshape(-1, k), upper)
+        best = min_distances(x, x_valid, *target, rows // ms, rows % ms, *flat).view(batch, ms)
+    else:
+        b_index = torch.arange(batch, device=x.device)[:, None, None]
+        rows = max(1, chunk_bytes // (batch * k * ls * ne * x.element_size() * 12))
+        best = []
+        for lo in range(0, ms, rows):
+            c = cand[:, lo : lo + rows]
+            d = _mean_edge_distance(xb[:, lo : lo + rows], vb[:, lo : lo + rows], *(f[b_index, c] for f in fields))
+            d = torch.where(torch.isinf(cand_bound[:, lo : lo + rows]), math.inf, d)  # candidates with no vertex
+            best.append(d.amin(-1))
+        best = torch.cat(best, 1)  # [B, Ms]
     redo = (best > left_out) & vb.any(-1)
     if bool(redo.any()):
         bi, mi = redo.nonzero(as_tuple=True)
-        rows = max(1, chunk_bytes // (mt * ls * ne * x.element_size() * 12))
-        for lo in range(0, len(bi), rows):
-            b, m = bi[lo : lo + rows], mi[lo : lo + rows]
-            d = _mean_edge_distance(xb[b, m], vb[b, m], *(f[b] for f in fields))  # [F, Mt]
-            best[b, m] = torch.where(edges.ok.expand(batch, -1)[b], d, math.inf).amin(-1)
+        if kernels:  # seeded with the candidates' best: only the targets that could beat it are measured
+            every = torch.arange(mt, device=x.device).expand(len(bi), -1)
+            best[bi, mi] = min_distances(x, x_valid, *target, bi, mi, every, bound[bi, mi], best[bi, mi])
+        else:
+            rows = max(1, chunk_bytes // (mt * ls * ne * x.element_size() * 12))
+            for lo in range(0, len(bi), rows):
+                b, m = bi[lo : lo + rows], mi[lo : lo + rows]
+                d = _mean_edge_distance(xb[b, m], vb[b, m], *(f[b] for f in fields))  # [F, Mt]
+                best[b, m] = torch.where(edges.ok.expand(batch, -1)[b], d, math.inf).amin(-1)
     return best
 
 

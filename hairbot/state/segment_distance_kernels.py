@@ -2,8 +2,8 @@
 G of D(A, G), the mean over A's valid vertices of the distance to G's nearest edge (point-to-segment).
 
 `hairbot.metrics.segment_distances` prepares the target edges and picks each source's bounding-sphere
-candidates; `segment_min_distances` takes the min over them, then over every target for the rows whose bound
-check fails, as the torch path does. The kernel (`min_distances`) evaluates D with the arithmetic of the torch
+candidates, then calls `min_distances` over them, and again over every target for the rows whose bound
+check fails, as for the torch path. The kernel (`min_distances`) evaluates D with the arithmetic of the torch
 path (`hairbot.metrics._mean_edge_distance`): t = (x - a).u / max(|u|^2, 1e-30) where |u|^2 > 0, else 0,
 clamped to [0, 1]; the squared residual |x - a - t u|^2 plus the edge's `far` padding term (1e6 m^2 on
 padding edges, 0 on real ones, the zero-length edge of a one-vertex segment included); its smallest over
@@ -20,7 +20,6 @@ views (`wp.from_torch`, no copies); on CUDA the kernel runs on torch's current s
 squared lengths in m^2.
 """
 
-import math
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,7 +28,7 @@ from typing import Any
 import torch
 import warp as wp
 
-__all__ = ["min_distances", "runs_on", "segment_min_distances"]
+__all__ = ["min_distances", "runs_on"]
 
 wp.set_module_options({"enable_backward": False})  # forward only: half the compile time
 
@@ -217,36 +216,3 @@ def min_distances(
         with _quiet():
             wp.launch(_min_distance_kernel, dim=out.shape, inputs=inputs, device=device, stream=stream)
     return out
-
-
-def segment_min_distances(
-    x: torch.Tensor,
-    x_valid: torch.Tensor,
-    start: torch.Tensor,
-    vector: torch.Tensor,
-    length2: torch.Tensor,
-    far: torch.Tensor,
-    bound: torch.Tensor,
-    cand: torch.Tensor,
-    cand_bound: torch.Tensor,
-    left_out: torch.Tensor,
-) -> torch.Tensor:
-    """`hairbot.metrics.segment_distances` from its candidates on: min over each source's candidates, then,
-    for the rows whose best exceeds the smallest bound left out, min over every target. x, x_valid, start,
-    vector, length2, far as in `min_distances`; bound [B, Ms, Mt] (every target's lower bound); cand,
-    cand_bound [B, Ms, k] (the candidates and their bounds); left_out [B, Ms] -> [B, Ms] m."""
-    batch, ms, k = cand.shape
-    edges = (start, vector, length2, far)
-    rows = torch.arange(batch * ms, device=x.device)
-    upper = torch.full((batch * ms,), math.inf, dtype=x.dtype, device=x.device)
-    best = min_distances(
-        x, x_valid, *edges, rows // ms, rows % ms, cand.reshape(-1, k), cand_bound.reshape(-1, k), upper
-    )
-    best = best.view(batch, ms)
-    redo = (best > left_out) & x_valid.any(-1)
-    if bool(redo.any()):
-        bi, mi = redo.nonzero(as_tuple=True)
-        every = torch.arange(bound.shape[-1], device=x.device).expand(len(bi), -1)
-        # Seeded with the candidates' best: only the targets that could beat it are measured.
-        best[bi, mi] = min_distances(x, x_valid, *edges, bi, mi, every, bound[bi, mi], best[bi, mi])
-    return best
