@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )
     except BaseException:
-        teardown_distributed(synchronize=False)
+        teardown_distributed()
         raise
     if summary["world_size"] == 1:
         teardown_distributed()

@@ -76,13 +76,9 @@ def setup_distributed(device: str, environ: Mapping[str, str] = os.environ) -> D
     return Distributed(rank=rank, local_rank=local, world_size=world, device=target)
 
 
-def teardown_distributed(synchronize: bool = True) -> None:
-    """Leave the process group, if joined. With `synchronize` every rank first waits for the others (a rank
-    that leaves while a peer is still writing can abort gloo's connection threads); pass False on an error
-    path, where a peer may never arrive."""
+def teardown_distributed() -> None:
+    """Leave the process group, if joined."""
     if dist.is_available() and dist.is_initialized():
-        if synchronize:
-            dist.barrier()
         dist.destroy_process_group()
 
 
